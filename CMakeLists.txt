@@ -1,0 +1,45 @@
+cmake_minimum_required(VERSION 3.18)
+# C is needed: PCL's VTK config asks for MPI::MPI_C.
+project(scenecut3d_native LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+# No -march=native / AVX: Debian's PCL is built without them and mismatched Eigen alignment
+# segfaults. Refuse flags that would bring them in from the environment.
+foreach(flags_var CMAKE_CXX_FLAGS CMAKE_CXX_FLAGS_RELEASE CMAKE_CXX_FLAGS_RELWITHDEBINFO)
+  if("${${flags_var}}" MATCHES "-march=native|-mavx|-march=x86-64-v[34]")
+    message(FATAL_ERROR "${flags_var}='${${flags_var}}': AVX code generation breaks Eigen alignment with Debian's PCL")
+  elseif("${${flags_var}}" MATCHES "-march=")
+    message(WARNING "${flags_var}='${${flags_var}}': -march must not enable AVX (Debian's PCL is built without it)")
+  endif()
+endforeach()
+
+# (PCL 1.13's CMake config prints policy warnings CMP0144/CMP0167 with CMake >= 3.27: harmless.)
+find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(pybind11 CONFIG REQUIRED)
+find_package(Threads REQUIRED)
+# common: point clouds; features: normals, edges; segmentation: planes, connected components.
+find_package(PCL 1.10 REQUIRED COMPONENTS common features segmentation)
+
+pybind11_add_module(_native
+    native/bindings.cpp
+    native/normals.cpp
+    native/moments.cpp
+    native/edges.cpp
+    native/organized_segmentation.cpp)
+target_include_directories(_native PRIVATE ${PCL_INCLUDE_DIRS} native)
+target_compile_definitions(_native PRIVATE ${PCL_DEFINITIONS})
+target_compile_options(_native PRIVATE -Wall -Wextra -Wno-unused-parameter)
+target_link_libraries(_native PRIVATE ${PCL_LIBRARIES} Threads::Threads)
+
+# An in-source build (scikit-build-core's editable.mode=inplace builds in the source tree and
+# installs nothing) puts the module where `from scenecut3d import _native` finds it.
+if(CMAKE_BINARY_DIR STREQUAL CMAKE_SOURCE_DIR)
+  set_target_properties(_native PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CMAKE_SOURCE_DIR}/scenecut3d")
+endif()
+
+install(TARGETS _native LIBRARY DESTINATION scenecut3d)

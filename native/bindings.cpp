@@ -1,0 +1,330 @@
+// scenecut3d._native: pybind11 bindings. Every function validates its arguments itself (a bad call
+// raises TypeError/ValueError, never crashes), copies its inputs while holding the GIL, and runs
+// the PCL work with the GIL released. Nothing here keeps state between calls, so concurrent calls
+// from several Python threads are safe.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <climits>
+#include <cmath>
+#include <cstdint>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <pcl/pcl_config.h>
+
+#include "scenecut_native.hpp"
+
+namespace py = pybind11;
+
+namespace {
+
+// Largest image accepted: PCL indexes points with int and its integral images with unsigned.
+constexpr std::int64_t kMaxPixels = std::int64_t(1) << 28;
+
+std::string shape_str(const py::array& a) {
+  std::ostringstream s;
+  s << "(";
+  for (py::ssize_t i = 0; i < a.ndim(); ++i) s << (i ? ", " : "") << a.shape(i);
+  s << (a.ndim() == 1 ? ",)" : ")");
+  return s.str();
+}
+
+// `obj` as a C-contiguous array of dtype T with the given shape (-1: any extent). Raises
+// TypeError if it is not a numpy array of dtype T, ValueError if the shape differs.
+template <typename T>
+py::array_t<T, py::array::c_style> require(const py::object& obj, const char* name,
+                                          const std::vector<py::ssize_t>& shape, const char* shape_text) {
+  const std::string dtype_name = py::str(py::dtype::of<T>()).cast<std::string>();
+  if (!py::isinstance<py::array>(obj))
+    throw py::type_error(std::string(name) + " must be a numpy " + dtype_name + " array of shape " + shape_text +
+                         ", got " + std::string(py::str(py::type::of(obj).attr("__name__"))));
+  py::array a = py::reinterpret_borrow<py::array>(obj);
+  if (!a.dtype().equal(py::dtype::of<T>()))
+    throw py::type_error(std::string(name) + " must have dtype " + dtype_name + ", got " +
+                         std::string(py::str(a.dtype())));
+  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
+  for (std::size_t i = 0; ok && i < shape.size(); ++i) ok = shape[i] < 0 || a.shape(i) == shape[i];
+  if (!ok)
+    throw py::value_error(std::string(name) + " must have shape " + shape_text + ", got " + shape_str(a));
+  // No copy when already C-contiguous (the common case); a contiguous copy otherwise.
+  auto contiguous = py::array_t<T, py::array::c_style>::ensure(a);
+  if (!contiguous) throw std::runtime_error(std::string("cannot make a C-contiguous copy of ") + name);
+  return contiguous;
+}
+
+struct ImageSize {
+  int height, width;
+  std::size_t pixels() const { return static_cast<std::size_t>(height) * static_cast<std::size_t>(width); }
+};
+
+ImageSize image_size(const py::array& xyz, const char* name, int min_side) {
+  const std::int64_t h = xyz.shape(0), w = xyz.shape(1);
+  if (h < min_side || w < min_side)
+    throw py::value_error(std::string(name) + " must be at least " + std::to_string(min_side) + "x" +
+                          std::to_string(min_side) + " pixels, got shape " + shape_str(xyz));
+  if (h * w > kMaxPixels)
+    throw py::value_error(std::string(name) + " has " + std::to_string(h * w) + " pixels; at most " +
+                          std::to_string(kMaxPixels) + " are supported");
+  return {static_cast<int>(h), static_cast<int>(w)};
+}
+
+void same_size(const py::array& a, const char* name, const ImageSize& size, const char* ref, const char* text) {
+  if (a.shape(0) != size.height || a.shape(1) != size.width)
+    throw py::value_error(std::string(name) + " must have shape " + text + " with (H, W) = (" +
+                          std::to_string(size.height) + ", " + std::to_string(size.width) + ") as " + ref +
+                          ", got " + shape_str(a));
+}
+
+double finite(double value, const char* name) {
+  if (!std::isfinite(value)) throw py::value_error(std::string(name) + " must be finite, got " + std::to_string(value));
+  return value;
+}
+double positive(double value, const char* name) {
+  finite(value, name);
+  if (value <= 0) throw py::value_error(std::string(name) + " must be positive, got " + std::to_string(value));
+  return value;
+}
+double non_negative(double value, const char* name) {
+  finite(value, name);
+  if (value < 0) throw py::value_error(std::string(name) + " must be >= 0, got " + std::to_string(value));
+  return value;
+}
+unsigned as_unsigned(std::int64_t value, const char* name) {
+  if (value < 0 || value > static_cast<std::int64_t>(UINT_MAX))
+    throw py::value_error(std::string(name) + " must be in [0, " + std::to_string(UINT_MAX) + "], got " +
+                          std::to_string(value));
+  return static_cast<unsigned>(value);
+}
+
+scenecut::NormalMethod parse_method(const std::string& method) {
+  if (method == "covariance") return scenecut::NormalMethod::Covariance;
+  if (method == "average_3d_gradient") return scenecut::NormalMethod::Average3DGradient;
+  if (method == "average_depth_change") return scenecut::NormalMethod::AverageDepthChange;
+  if (method == "simple_3d_gradient") return scenecut::NormalMethod::Simple3DGradient;
+  throw py::value_error("method must be one of 'covariance', 'average_3d_gradient', 'average_depth_change', "
+                        "'simple_3d_gradient', got '" + method + "'");
+}
+
+// ------------------------------------------------------------------------------------------------
+
+py::tuple integral_normals(const py::object& xyz_obj, double max_depth_change_factor, double normal_smoothing_size,
+                           const std::string& method) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  const ImageSize size = image_size(xyz, "xyz", 1);
+  positive(max_depth_change_factor, "max_depth_change_factor");
+  positive(normal_smoothing_size, "normal_smoothing_size");
+  if (normal_smoothing_size > 1e6) throw py::value_error("normal_smoothing_size is unreasonably large (> 1e6 pixels)");
+  const scenecut::NormalMethod m = parse_method(method);
+
+  auto cloud = scenecut::make_xyz_cloud(xyz.data(), size.height, size.width);
+  py::array_t<float> normals({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width), py::ssize_t(3)});
+  py::array_t<float> curvature({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
+  float* normals_out = normals.mutable_data();
+  float* curvature_out = curvature.mutable_data();
+  {
+    py::gil_scoped_release release;
+    scenecut::integral_normals(*cloud, static_cast<float>(max_depth_change_factor),
+                               static_cast<float>(normal_smoothing_size), m, normals_out, curvature_out);
+  }
+  return py::make_tuple(normals, curvature);
+}
+
+py::dict region_moments(const py::object& xyz_obj, const py::object& normals_obj, const py::object& colors_obj,
+                        const py::object& labels_obj, std::int64_t n_regions) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  auto normals = require<float>(normals_obj, "normals", {-1, -1, 3}, "(H, W, 3)");
+  auto colors = require<float>(colors_obj, "colors", {-1, -1, 3}, "(H, W, 3)");
+  auto labels = require<std::int32_t>(labels_obj, "labels", {-1, -1}, "(H, W)");
+  const ImageSize size = image_size(xyz, "xyz", 0);
+  same_size(normals, "normals", size, "xyz", "(H, W, 3)");
+  same_size(colors, "colors", size, "xyz", "(H, W, 3)");
+  same_size(labels, "labels", size, "xyz", "(H, W)");
+  if (n_regions < 0) throw py::value_error("n_regions must be >= 0, got " + std::to_string(n_regions));
+  if (n_regions > (std::int64_t(1) << 31))
+    throw py::value_error("n_regions must be at most 2**31 (labels are int32), got " + std::to_string(n_regions));
+
+  const py::ssize_t r = static_cast<py::ssize_t>(n_regions);
+  py::array_t<std::int64_t> count(r), count_n(r);
+  py::array_t<double> sum_x({r, py::ssize_t(3)}), sum_n({r, py::ssize_t(3)}), sum_c({r, py::ssize_t(3)}),
+      sum_cc({r, py::ssize_t(3)});
+  py::array_t<double> sum_xx({r, py::ssize_t(3), py::ssize_t(3)}), sum_nn({r, py::ssize_t(3), py::ssize_t(3)});
+  const scenecut::MomentsOut out{count.mutable_data(), sum_x.mutable_data(), sum_xx.mutable_data(),
+                                 count_n.mutable_data(), sum_n.mutable_data(), sum_nn.mutable_data(),
+                                 sum_c.mutable_data(), sum_cc.mutable_data()};
+  // The input buffers are read in place (the arrays held here keep them alive): this function
+  // only reads, and checks each label as it reads it.
+  const float* px = xyz.data();
+  const float* pn = normals.data();
+  const float* pc = colors.data();
+  const std::int32_t* pl = labels.data();
+  std::ptrdiff_t bad;
+  {
+    py::gil_scoped_release release;
+    bad = scenecut::region_moments(px, pn, pc, pl, size.pixels(), n_regions, out);
+  }
+  if (bad >= 0) {
+    const auto row = bad / size.width, col = bad % size.width;
+    throw py::value_error("labels must be -1 (ignored) or in [0, n_regions=" + std::to_string(n_regions) +
+                          "), got " + std::to_string(pl[bad]) + " at pixel (" + std::to_string(row) + ", " +
+                          std::to_string(col) + ")");
+  }
+  py::dict result;
+  result["count"] = count;
+  result["sum_x"] = sum_x;
+  result["sum_xx"] = sum_xx;
+  result["count_n"] = count_n;
+  result["sum_n"] = sum_n;
+  result["sum_nn"] = sum_nn;
+  result["sum_c"] = sum_c;
+  result["sum_cc"] = sum_cc;
+  return result;
+}
+
+py::array_t<std::uint8_t> organized_edges(const py::object& xyz_obj, const py::object& rgb_obj,
+                                          const py::object& normals_obj, double depth_discontinuity,
+                                          int max_search_neighbors, int edge_types, double hc_canny_low,
+                                          double hc_canny_high, double rgb_canny_low, double rgb_canny_high) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  auto rgb = require<std::uint8_t>(rgb_obj, "rgb", {-1, -1, 3}, "(H, W, 3)");
+  auto normals = require<float>(normals_obj, "normals", {-1, -1, 3}, "(H, W, 3)");
+  const ImageSize size = image_size(xyz, "xyz", 1);
+  same_size(rgb, "rgb", size, "xyz", "(H, W, 3)");
+  same_size(normals, "normals", size, "xyz", "(H, W, 3)");
+  scenecut::EdgeParams params;
+  params.depth_discontinuity = static_cast<float>(positive(depth_discontinuity, "depth_discontinuity"));
+  if (max_search_neighbors < 0)
+    throw py::value_error("max_search_neighbors must be >= 0, got " + std::to_string(max_search_neighbors));
+  params.max_search_neighbors = max_search_neighbors;
+  if (edge_types < 0 || edge_types > scenecut::EDGE_ALL)
+    throw py::value_error("edge_types must be a bitwise OR of the EDGE_* constants (0..31), got " +
+                          std::to_string(edge_types));
+  params.edge_types = edge_types;
+  params.hc_canny_low = static_cast<float>(non_negative(hc_canny_low, "hc_canny_low"));
+  params.hc_canny_high = static_cast<float>(non_negative(hc_canny_high, "hc_canny_high"));
+  params.rgb_canny_low = static_cast<float>(non_negative(rgb_canny_low, "rgb_canny_low"));
+  params.rgb_canny_high = static_cast<float>(non_negative(rgb_canny_high, "rgb_canny_high"));
+
+  auto cloud = scenecut::make_rgb_cloud(xyz.data(), rgb.data(), size.height, size.width);
+  auto normal_cloud = scenecut::make_normal_cloud(normals.data(), size.height, size.width);
+  py::array_t<std::uint8_t> out({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
+  std::uint8_t* pout = out.mutable_data();
+  {
+    py::gil_scoped_release release;
+    scenecut::organized_edges(cloud, normal_cloud, params, pout);
+  }
+  return out;
+}
+
+scenecut::PlaneParams plane_params(std::int64_t min_inliers, double angular_threshold_deg, double distance_threshold,
+                                   double max_curvature) {
+  scenecut::PlaneParams params;
+  params.min_inliers = as_unsigned(min_inliers, "min_inliers");
+  params.angular_threshold_deg = positive(angular_threshold_deg, "angular_threshold_deg");
+  if (angular_threshold_deg > 180) throw py::value_error("angular_threshold_deg must be at most 180");
+  params.distance_threshold = positive(distance_threshold, "distance_threshold");
+  params.max_curvature = non_negative(max_curvature, "max_curvature");
+  return params;
+}
+
+py::array_t<double> plane_array(const std::vector<std::array<double, 4>>& planes) {
+  py::array_t<double> out({static_cast<py::ssize_t>(planes.size()), py::ssize_t(4)});
+  double* p = out.mutable_data();
+  for (std::size_t i = 0; i < planes.size(); ++i)
+    for (int k = 0; k < 4; ++k) p[4 * i + k] = planes[i][k];
+  return out;
+}
+
+py::tuple organized_planes(const py::object& xyz_obj, const py::object& normals_obj, std::int64_t min_inliers,
+                           double angular_threshold_deg, double distance_threshold, double max_curvature) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  auto normals = require<float>(normals_obj, "normals", {-1, -1, 3}, "(H, W, 3)");
+  const ImageSize size = image_size(xyz, "xyz", 2);
+  same_size(normals, "normals", size, "xyz", "(H, W, 3)");
+  const scenecut::PlaneParams params = plane_params(min_inliers, angular_threshold_deg, distance_threshold, max_curvature);
+  auto cloud = scenecut::make_xyz_cloud(xyz.data(), size.height, size.width);
+  auto normal_cloud = scenecut::make_normal_cloud(normals.data(), size.height, size.width);
+  py::array_t<std::int32_t> labels({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
+  std::int32_t* plabels = labels.mutable_data();
+  std::vector<std::array<double, 4>> planes;
+  {
+    py::gil_scoped_release release;
+    planes = scenecut::plane_labels(*cloud, scenecut::organized_planes(cloud, normal_cloud, params), plabels);
+  }
+  return py::make_tuple(labels, plane_array(planes));
+}
+
+py::tuple organized_connected_components(const py::object& xyz_obj, const py::object& normals_obj,
+                                         std::int64_t min_inliers, double angular_threshold_deg,
+                                         double distance_threshold, double max_curvature, double cluster_distance,
+                                         std::int64_t min_cluster_size, std::int64_t large_plane_size) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  auto normals = require<float>(normals_obj, "normals", {-1, -1, 3}, "(H, W, 3)");
+  const ImageSize size = image_size(xyz, "xyz", 2);
+  same_size(normals, "normals", size, "xyz", "(H, W, 3)");
+  scenecut::OCCParams params;
+  params.planes = plane_params(min_inliers, angular_threshold_deg, distance_threshold, max_curvature);
+  params.cluster_distance = static_cast<float>(positive(cluster_distance, "cluster_distance"));
+  params.min_cluster_size = as_unsigned(min_cluster_size, "min_cluster_size");
+  params.large_plane_size = as_unsigned(large_plane_size, "large_plane_size");
+
+  auto cloud = scenecut::make_xyz_cloud(xyz.data(), size.height, size.width);
+  auto normal_cloud = scenecut::make_normal_cloud(normals.data(), size.height, size.width);
+  py::array_t<std::int32_t> labels({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
+  std::int32_t* plabels = labels.mutable_data();
+  std::vector<std::array<double, 4>> planes;
+  {
+    py::gil_scoped_release release;
+    planes = scenecut::organized_connected_components(cloud, normal_cloud, params, plabels);
+  }
+  return py::make_tuple(labels, plane_array(planes));
+}
+
+} // namespace
+
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "scenecut3d native core: PCL organized-cloud operations (normals, region moments, edges, "
+            "Trevor et al. connected components). Arrays are C-contiguous; the GIL is released during the work.";
+  m.attr("PCL_VERSION") = PCL_VERSION_PRETTY;
+  m.attr("EDGE_NAN_BOUNDARY") = scenecut::EDGE_NAN_BOUNDARY;
+  m.attr("EDGE_OCCLUDING") = scenecut::EDGE_OCCLUDING;
+  m.attr("EDGE_OCCLUDED") = scenecut::EDGE_OCCLUDED;
+  m.attr("EDGE_HIGH_CURVATURE") = scenecut::EDGE_HIGH_CURVATURE;
+  m.attr("EDGE_RGB_CANNY") = scenecut::EDGE_RGB_CANNY;
+  m.attr("EDGE_ALL") = scenecut::EDGE_ALL;
+
+  m.def("integral_normals", &integral_normals, py::arg("xyz"), py::arg("max_depth_change_factor") = 0.02,
+        py::arg("normal_smoothing_size") = 10.0, py::arg("method") = "covariance",
+        "PCL IntegralImageNormalEstimation (depth-dependent smoothing, border ignored) of an organized\n"
+        "float32 (H, W, 3) cloud. Returns (normals float32 (H, W, 3), curvature float32 (H, W)), NaN where\n"
+        "undefined; normals face the camera at the origin. method: 'covariance', 'average_3d_gradient',\n"
+        "'average_depth_change' or 'simple_3d_gradient' (curvature is only computed by 'covariance').");
+  m.def("region_moments", &region_moments, py::arg("xyz"), py::arg("normals"), py::arg("colors"), py::arg("labels"),
+        py::arg("n_regions"),
+        "Per-region sums (float64) in one pass: count, sum_x [R,3], sum_xx [R,3,3] over finite xyz; count_n,\n"
+        "sum_n, sum_nn over finite xyz and normal; sum_c, sum_cc (per-channel squares) over finite xyz.\n"
+        "labels int32 (H, W): -1 ignores a pixel, other values must be in [0, n_regions).");
+  m.def("organized_edges", &organized_edges, py::arg("xyz"), py::arg("rgb"), py::arg("normals"),
+        py::arg("depth_discontinuity") = 0.02, py::arg("max_search_neighbors") = 50,
+        py::arg("edge_types") = scenecut::EDGE_ALL, py::arg("hc_canny_low") = 0.4, py::arg("hc_canny_high") = 1.1,
+        py::arg("rgb_canny_low") = 40.0, py::arg("rgb_canny_high") = 100.0,
+        "PCL OrganizedEdgeFromRGBNormals. Returns a uint8 (H, W) bitmask of EDGE_NAN_BOUNDARY (1),\n"
+        "EDGE_OCCLUDING (2), EDGE_OCCLUDED (4), EDGE_HIGH_CURVATURE (8), EDGE_RGB_CANNY (16).");
+  m.def("organized_planes", &organized_planes, py::arg("xyz"), py::arg("normals"), py::arg("min_inliers") = 1000,
+        py::arg("angular_threshold_deg") = 3.0, py::arg("distance_threshold") = 0.02, py::arg("max_curvature") = 0.001,
+        "PCL OrganizedMultiPlaneSegmentation::segmentAndRefine. Returns (labels int32 (H, W): 0 none, 1..P;\n"
+        "planes float64 (P, 4): least-squares n_x, n_y, n_z, d of each plane's inliers, n.x + d = 0, d >= 0).");
+  m.def("organized_connected_components", &organized_connected_components, py::arg("xyz"), py::arg("normals"),
+        py::arg("min_inliers") = 1000, py::arg("angular_threshold_deg") = 3.0, py::arg("distance_threshold") = 0.02,
+        py::arg("max_curvature") = 0.001, py::arg("cluster_distance") = 0.01, py::arg("min_cluster_size") = 1000,
+        py::arg("large_plane_size") = 10000,
+        "Trevor et al. 2013 (PCL organized_segmentation_demo): OrganizedMultiPlaneSegmentation::segmentAndRefine,\n"
+        "then Euclidean OrganizedConnectedComponentSegmentation of the points not on planes with more than\n"
+        "large_plane_size inliers. Returns (labels int32 (H, W): 0 unassigned, 1..P planes, P+1.. objects of at\n"
+        "least min_cluster_size points; planes float64 (P, 4): n_x, n_y, n_z, d with n.x + d = 0, d >= 0).");
+  m.def("_euclidean_comparator_set_keeps_labels", &scenecut::euclidean_comparator_set_keeps_labels,
+        "True if PCL's EuclideanClusterComparator keeps (rather than excludes) the labels of its 'exclude' set.");
+}

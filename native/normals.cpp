@@ -1,0 +1,138 @@
+// Input conversion to PCL clouds, and integral-image normal estimation.
+#include "scenecut_native.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <pcl/features/integral_image_normal.h>
+
+namespace scenecut {
+
+namespace {
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+inline bool finite3(const float* p) {
+  return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+}
+} // namespace
+
+XYZCloud::Ptr make_xyz_cloud(const float* xyz, int height, int width) {
+  XYZCloud::Ptr cloud(new XYZCloud(static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height)));
+  cloud->is_dense = false;
+  const std::size_t n = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
+  pcl::PointXYZ* dst = cloud->points.data();
+  for (std::size_t i = 0; i < n; ++i, xyz += 3) {
+    if (finite3(xyz)) {
+      dst[i].x = xyz[0];
+      dst[i].y = xyz[1];
+      dst[i].z = xyz[2];
+    } else {
+      dst[i].x = dst[i].y = dst[i].z = kNaN;
+    }
+  }
+  return cloud;
+}
+
+RGBCloud::Ptr make_rgb_cloud(const float* xyz, const std::uint8_t* rgb, int height, int width) {
+  RGBCloud::Ptr cloud(new RGBCloud(static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height)));
+  cloud->is_dense = false;
+  const std::size_t n = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
+  pcl::PointXYZRGBA* dst = cloud->points.data();
+  for (std::size_t i = 0; i < n; ++i, xyz += 3, rgb += 3) {
+    if (finite3(xyz)) {
+      dst[i].x = xyz[0];
+      dst[i].y = xyz[1];
+      dst[i].z = xyz[2];
+    } else {
+      dst[i].x = dst[i].y = dst[i].z = kNaN;
+    }
+    dst[i].r = rgb[0];
+    dst[i].g = rgb[1];
+    dst[i].b = rgb[2];
+    dst[i].a = 255;
+  }
+  return cloud;
+}
+
+NormalCloud::Ptr make_normal_cloud(const float* normals, int height, int width) {
+  NormalCloud::Ptr cloud(new NormalCloud(static_cast<std::uint32_t>(width), static_cast<std::uint32_t>(height)));
+  cloud->is_dense = false;
+  const std::size_t n = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
+  pcl::Normal* dst = cloud->points.data();
+  for (std::size_t i = 0; i < n; ++i, normals += 3) {
+    dst[i].normal_x = normals[0];
+    dst[i].normal_y = normals[1];
+    dst[i].normal_z = normals[2];
+    dst[i].curvature = 0.0f;
+  }
+  return cloud;
+}
+
+void integral_normals(XYZCloud& cloud, float max_depth_change_factor, float normal_smoothing_size,
+                      NormalMethod method, float* normals_out, float* curvature_out) {
+  const int height = static_cast<int>(cloud.height), width = static_cast<int>(cloud.width);
+  const std::size_t n = cloud.size();
+  auto fill_nan = [&] {
+    for (std::size_t i = 0; i < n; ++i) {
+      normals_out[3 * i] = normals_out[3 * i + 1] = normals_out[3 * i + 2] = kNaN;
+      curvature_out[i] = kNaN;
+    }
+  };
+
+  // With BORDER_POLICY_IGNORE PCL leaves a border of int(smoothing) pixels undefined and assumes
+  // the window of every interior pixel fits the image. An image without interior has no normal
+  // (and would make PCL's unsigned border arithmetic wrap).
+  const int border = static_cast<int>(normal_smoothing_size);
+  const int min_side = std::max(3, 2 * border + 1);
+  if (height < min_side || width < min_side) {
+    fill_nan();
+    return;
+  }
+  // Depth-dependent smoothing widens the window to int(smoothing + z/10) pixels, unbounded in z:
+  // beyond 2*border+1 PCL would read outside its integral image. Such points (z > ~10*(s+2) m,
+  // i.e. not metres) get no normal.
+  const float max_rect = static_cast<float>(2 * border + 2);
+  for (std::size_t i = 0; i < n; ++i) {
+    pcl::PointXYZ& p = cloud.points[i];
+    if (std::isfinite(p.z) && normal_smoothing_size + p.z / 10.0f >= max_rect) {
+      p.x = p.y = p.z = kNaN;
+    }
+  }
+
+  pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
+  using NE = pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>;
+  switch (method) {
+    case NormalMethod::Covariance: ne.setNormalEstimationMethod(NE::COVARIANCE_MATRIX); break;
+    case NormalMethod::Average3DGradient: ne.setNormalEstimationMethod(NE::AVERAGE_3D_GRADIENT); break;
+    case NormalMethod::AverageDepthChange: ne.setNormalEstimationMethod(NE::AVERAGE_DEPTH_CHANGE); break;
+    case NormalMethod::Simple3DGradient: ne.setNormalEstimationMethod(NE::SIMPLE_3D_GRADIENT); break;
+  }
+  ne.setMaxDepthChangeFactor(max_depth_change_factor);
+  ne.setNormalSmoothingSize(normal_smoothing_size);
+  ne.setDepthDependentSmoothing(true);
+  ne.setBorderPolicy(NE::BORDER_POLICY_IGNORE);
+  // Non-owning pointer to the caller's cloud (it outlives `ne`).
+  ne.setInputCloud(XYZCloud::ConstPtr(&cloud, [](const XYZCloud*) {}));
+  ne.setViewPoint(0.0f, 0.0f, 0.0f);  // normals point toward the camera at the origin
+
+  NormalCloud out;
+  ne.compute(out);
+  if (out.size() != n)
+    throw std::runtime_error("PCL IntegralImageNormalEstimation did not produce one normal per pixel");
+
+  for (std::size_t i = 0; i < n; ++i) {
+    const pcl::Normal& q = out.points[i];
+    if (std::isfinite(q.normal_x) && std::isfinite(q.normal_y) && std::isfinite(q.normal_z)) {
+      normals_out[3 * i] = q.normal_x;
+      normals_out[3 * i + 1] = q.normal_y;
+      normals_out[3 * i + 2] = q.normal_z;
+      curvature_out[i] = q.curvature;  // NaN for the gradient methods (PCL computes none)
+    } else {
+      normals_out[3 * i] = normals_out[3 * i + 1] = normals_out[3 * i + 2] = kNaN;
+      curvature_out[i] = kNaN;
+    }
+  }
+}
+
+} // namespace scenecut

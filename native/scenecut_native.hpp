@@ -1,0 +1,116 @@
+// Core of scenecut3d._native: PCL work on organized clouds, free of Python.
+//
+// Each operation is split in two phases so that the Python bindings can copy the numpy inputs
+// while holding the GIL (make_*_cloud) and run everything else with the GIL released. No function
+// here touches Python objects; all of them are reentrant (no global or static mutable state), so
+// several threads may run them at once on different inputs.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <pcl/point_cloud.h>
+#include <pcl/PointIndices.h>
+#include <pcl/point_types.h>
+
+namespace scenecut {
+
+using XYZCloud = pcl::PointCloud<pcl::PointXYZ>;
+using RGBCloud = pcl::PointCloud<pcl::PointXYZRGBA>;
+using NormalCloud = pcl::PointCloud<pcl::Normal>;
+
+// ---- input conversion (cloud_io, in normals.cpp) ------------------------------------------------
+// Copy an H×W×3 float32 buffer into an organized cloud. A point with any non-finite coordinate
+// becomes (NaN, NaN, NaN): PCL tests validity on different coordinates in different places.
+XYZCloud::Ptr make_xyz_cloud(const float* xyz, int height, int width);
+// The same with colour (rgb: H×W×3 uint8).
+RGBCloud::Ptr make_rgb_cloud(const float* xyz, const std::uint8_t* rgb, int height, int width);
+// H×W×3 float32 normals (curvature set to 0: no consumer here reads it).
+NormalCloud::Ptr make_normal_cloud(const float* normals, int height, int width);
+
+// ---- 1. integral-image normals (normals.cpp) -----------------------------------------------------
+enum class NormalMethod { Covariance, Average3DGradient, AverageDepthChange, Simple3DGradient };
+
+// Writes H×W×3 normals and H×W curvature (NaN where undefined). `cloud` may be modified (points
+// for which PCL's depth-dependent window would leave its integral image are set to NaN).
+void integral_normals(XYZCloud& cloud, float max_depth_change_factor, float normal_smoothing_size,
+                      NormalMethod method, float* normals_out, float* curvature_out);
+
+// ---- 2. region moments (moments.cpp) -------------------------------------------------------------
+struct MomentsOut {
+  std::int64_t* count;   // [R]
+  double* sum_x;         // [R,3]
+  double* sum_xx;        // [R,3,3]
+  std::int64_t* count_n; // [R]
+  double* sum_n;         // [R,3]
+  double* sum_nn;        // [R,3,3]
+  double* sum_c;         // [R,3]
+  double* sum_cc;        // [R,3]
+};
+
+// One pass over n pixels. Returns -1 on success, else the flat index of the first pixel whose
+// label is neither -1 nor in [0, n_regions) (outputs are then unspecified). Every label is read
+// once and checked before use, so a buffer mutated concurrently cannot cause an out-of-range write.
+std::ptrdiff_t region_moments(const float* xyz, const float* normals, const float* colors,
+                              const std::int32_t* labels, std::size_t n_pixels, std::int64_t n_regions,
+                              const MomentsOut& out);
+
+// ---- 3. organized edges (edges.cpp) --------------------------------------------------------------
+constexpr int EDGE_NAN_BOUNDARY = 1;
+constexpr int EDGE_OCCLUDING = 2;
+constexpr int EDGE_OCCLUDED = 4;
+constexpr int EDGE_HIGH_CURVATURE = 8;
+constexpr int EDGE_RGB_CANNY = 16;
+constexpr int EDGE_ALL = 31;
+
+struct EdgeParams {
+  float depth_discontinuity = 0.02f;
+  int max_search_neighbors = 50;
+  int edge_types = EDGE_ALL;
+  float hc_canny_low = 0.4f;
+  float hc_canny_high = 1.1f;
+  float rgb_canny_low = 40.0f;
+  float rgb_canny_high = 100.0f;
+};
+
+// Writes an H×W uint8 bitmask of EDGE_* values.
+void organized_edges(const RGBCloud::ConstPtr& cloud, const NormalCloud::ConstPtr& normals,
+                     const EdgeParams& params, std::uint8_t* out);
+
+// ---- 4. Trevor et al. organized connected components (organized_segmentation.cpp) ---------------
+struct PlaneParams {
+  unsigned min_inliers = 1000;
+  double angular_threshold_deg = 3.0;
+  double distance_threshold = 0.02;
+  double max_curvature = 0.001;
+};
+
+// The inliers of the planes OrganizedMultiPlaneSegmentation::segmentAndRefine finds.
+std::vector<pcl::PointIndices> organized_planes(const XYZCloud::ConstPtr& cloud, const NormalCloud::ConstPtr& normals,
+                                                const PlaneParams& params);
+// Writes H×W int32 labels (0 none, 1..P) of those planes and returns their least-squares
+// equations (n, d), |n| = 1, d >= 0; planes without inliers are skipped.
+std::vector<std::array<double, 4>> plane_labels(const XYZCloud& cloud, const std::vector<pcl::PointIndices>& inliers,
+                                                std::int32_t* labels_out);
+
+struct OCCParams {
+  PlaneParams planes;
+  float cluster_distance = 0.01f;
+  unsigned min_cluster_size = 1000;
+  unsigned large_plane_size = 10000;
+};
+
+// Writes H×W int32 labels (0 unassigned, 1..P planes, P+1.. objects) and returns the P plane
+// equations (n, d) with n·x + d = 0, |n| = 1, d >= 0 (camera at the origin on the positive side).
+std::vector<std::array<double, 4>> organized_connected_components(const XYZCloud::ConstPtr& cloud,
+                                                                  const NormalCloud::ConstPtr& normals,
+                                                                  const OCCParams& params,
+                                                                  std::int32_t* labels_out);
+
+// Which way PCL's EuclideanClusterComparator reads its "exclude labels" set, found by running it:
+// true if a point whose label is in the set is *kept* (PCL 1.13 behaviour, despite the name).
+bool euclidean_comparator_set_keeps_labels();
+
+} // namespace scenecut

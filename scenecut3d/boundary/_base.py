@@ -1,0 +1,51 @@
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..frame import Frame
+
+
+@dataclass(eq=False)
+class BoundaryMap:
+    """A boundary probability map aligned with the frame's pixels.
+
+    Attributes
+    ----------
+    strength : (H, W) float32 in [0, 1]
+        Probability that a pixel lies on a boundary between two instances.
+    orientation : (H, W) float32 in [0, π)
+        Direction of the boundary's normal (the gradient direction across it), radians from the
+        +u image axis; used by the oriented watershed.
+    cues : dict of str to (H, W) arrays
+        The detector's intermediate cue maps, kept for inspection.
+    """
+
+    strength: np.ndarray
+    orientation: np.ndarray
+    cues: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        s, o = np.asarray(self.strength), np.asarray(self.orientation)
+        if s.ndim != 2 or o.shape != s.shape:
+            raise ValueError(f"boundary strength and orientation must be H×W of one shape, got {s.shape} and {o.shape}")
+        if not (np.isfinite(s).all() and np.isfinite(o).all()):
+            raise ValueError("boundary maps must be finite")
+        self.strength = np.clip(s, 0.0, 1.0).astype(np.float32, copy=False)
+        self.orientation = np.mod(o, np.pi).astype(np.float32, copy=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.strength.shape
+
+
+@runtime_checkable
+class BoundaryDetector(Protocol):
+    """What the pipeline calls: ``detector(frame, normals) -> BoundaryMap``.
+
+    ``normals`` is the (H, W, 3) float32 normal map of the frame (NaN where undefined).
+    """
+
+    def __call__(self, frame: Frame, normals: np.ndarray) -> BoundaryMap: ...

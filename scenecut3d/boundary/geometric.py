@@ -1,0 +1,134 @@
+"""The default boundary detector: colour, depth and normal discontinuities, fused by a logistic model.
+
+Cues (per pixel, all at full resolution, computed with OpenCV):
+
+* ``color_s{σ}``: gradient magnitude of the CIE-Lab image smoothed at scale σ ∈ {1, 2, 4} px,
+  scaled by σ√(2π) so that a step edge gives its height at every scale;
+* ``disparity``: the largest jump of (nominal) disparity ``fx · b / z`` to a 4-neighbour, in pixels,
+  ``b = 7.5 cm``, so the cue follows the sensor's noise, which grows with z²;
+* ``hole``: the pixel borders a pixel without depth;
+* ``normal``: the largest ``1 - n_p · n_q`` to the pixels two steps away along u and v.
+
+``p = sigmoid(w · phi(cues) + b)`` with ``phi = log1p`` on the unbounded cues; the weights are
+fitted by class-balanced logistic regression on the project's synthetic scenes by
+``tools/fit_boundary_weights.py`` and stored in ``geometric_weights.json`` beside this file.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+import cv2
+import numpy as np
+
+from ..frame import Frame
+from ._base import BoundaryMap
+
+__all__ = ["GeometricBoundaryDetector", "boundary_cues", "CUE_NAMES"]
+
+COLOR_SCALES = (1.0, 2.0, 4.0)
+CUE_NAMES = tuple(f"color_s{int(s)}" for s in COLOR_SCALES) + ("disparity", "hole", "normal")
+NOMINAL_BASELINE_M = 0.075
+CUE_SMOOTHING_PX = 1.0
+
+
+def _neighbour_max(values_u: np.ndarray, values_v: np.ndarray, shape) -> np.ndarray:
+    """Per pixel, the largest of the differences to its left/right (H×(W-1)) and up/down ((H-1)×W) neighbours."""
+    out = np.zeros(shape, dtype=np.float32)
+    np.maximum(out[:, 1:], values_u, out=out[:, 1:])
+    np.maximum(out[:, :-1], values_u, out=out[:, :-1])
+    np.maximum(out[1:, :], values_v, out=out[1:, :])
+    np.maximum(out[:-1, :], values_v, out=out[:-1, :])
+    return out
+
+
+def boundary_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
+    """The raw cue maps of the geometric detector, each (H, W) float32 and ≥ 0 (see module docstring)."""
+    h, w = frame.shape
+    cues: dict[str, np.ndarray] = {}
+    lab = cv2.cvtColor(frame.color.astype(np.float32) * np.float32(1 / 255), cv2.COLOR_RGB2Lab)
+    for sigma in COLOR_SCALES:
+        smooth = cv2.GaussianBlur(lab, (0, 0), sigma)
+        gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+        gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+        magnitude = np.sqrt((gx * gx + gy * gy).sum(axis=2))
+        cues[f"color_s{int(sigma)}"] = magnitude * np.float32(sigma * np.sqrt(2 * np.pi))
+
+    z = frame.depth
+    valid = np.isfinite(z)
+    disparity = np.where(valid, np.float32(frame.intrinsics.fx * NOMINAL_BASELINE_M) / np.where(valid, z, 1), 0)
+    disparity = disparity.astype(np.float32)
+    jump_u = np.abs(disparity[:, 1:] - disparity[:, :-1]) * (valid[:, 1:] & valid[:, :-1])
+    jump_v = np.abs(disparity[1:, :] - disparity[:-1, :]) * (valid[1:, :] & valid[:-1, :])
+    cues["disparity"] = _neighbour_max(jump_u, jump_v, (h, w))
+    hole_u = (valid[:, 1:] != valid[:, :-1]).astype(np.float32)
+    hole_v = (valid[1:, :] != valid[:-1, :]).astype(np.float32)
+    cues["hole"] = _neighbour_max(hole_u, hole_v, (h, w))
+
+    n = np.nan_to_num(normals, nan=0.0)
+    step = 2
+    bend_u = np.clip(1 - (n[:, step:] * n[:, :-step]).sum(axis=2), 0, 2) * ((n[:, step:, 2] != 0) & (n[:, :-step, 2] != 0))
+    bend_v = np.clip(1 - (n[step:] * n[:-step]).sum(axis=2), 0, 2) * ((n[step:, :, 2] != 0) & (n[:-step, :, 2] != 0))
+    normal = np.zeros((h, w), dtype=np.float32)
+    if w > step:
+        normal[:, 1 : w - 1] = np.maximum(normal[:, 1 : w - 1], bend_u[:, : w - 2])
+    if h > step:
+        normal[1 : h - 1, :] = np.maximum(normal[1 : h - 1, :], bend_v[: h - 2, :])
+    cues["normal"] = normal
+    return cues
+
+
+def cue_features(cues: dict[str, np.ndarray]) -> np.ndarray:
+    """Stack the cues into the (H, W, F) feature array the logistic model reads (smoothed, log1p of unbounded cues)."""
+    features = []
+    for name in CUE_NAMES:
+        value = cues[name]
+        if name != "hole":
+            value = np.log1p(value)
+        features.append(cv2.GaussianBlur(value, (0, 0), CUE_SMOOTHING_PX))
+    return np.stack(features, axis=-1)
+
+
+def _load_default_weights() -> dict:
+    with resources.files(__package__).joinpath("geometric_weights.json").open(encoding="utf-8") as f:
+        return json.load(f)
+
+
+class GeometricBoundaryDetector:
+    """Boundary probability from colour gradients, depth discontinuities and normal changes.
+
+    Parameters
+    ----------
+    weights : dict, optional
+        ``{"features": [...], "weights": [...], "bias": b}``; defaults to the weights fitted on the
+        synthetic scenes (``geometric_weights.json``).
+
+    Examples
+    --------
+    >>> from scenecut3d.datasets.synthetic import default_scene
+    >>> from scenecut3d.geometry import estimate_normals
+    >>> frame = default_scene().frame()
+    >>> normals, _ = estimate_normals(frame)
+    >>> bmap = GeometricBoundaryDetector()(frame, normals)
+    >>> bmap.strength.shape == frame.shape
+    True
+    """
+
+    def __init__(self, weights: dict | None = None):
+        weights = _load_default_weights() if weights is None else weights
+        if list(weights.get("features", [])) != list(CUE_NAMES):
+            raise ValueError(f"boundary weights must be for the features {list(CUE_NAMES)}, got {weights.get('features')}")
+        self.weights = np.asarray(weights["weights"], dtype=np.float32)
+        self.bias = np.float32(weights["bias"])
+        if self.weights.shape != (len(CUE_NAMES),):
+            raise ValueError(f"expected {len(CUE_NAMES)} boundary weights, got {self.weights.shape}")
+
+    def __call__(self, frame: Frame, normals: np.ndarray) -> BoundaryMap:
+        cues = boundary_cues(frame, normals)
+        logit = cue_features(cues) @ self.weights + self.bias
+        strength = 1.0 / (1.0 + np.exp(-logit))
+        smooth = cv2.GaussianBlur(strength, (0, 0), 1.0)
+        gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
+        gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+        return BoundaryMap(strength, np.arctan2(gy, gx), cues)

@@ -1,0 +1,148 @@
+"""SceneCutConfig: every parameter of the pipeline, with the paper's values as defaults."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+__all__ = ["SceneCutConfig"]
+
+
+@dataclass(frozen=True)
+class SceneCutConfig:
+    """Parameters of :class:`scenecut3d.SceneCut`.
+
+    Defaults follow Pham et al. (ICRA 2018) where the paper gives a value; the others are stated
+    as this implementation's choices.
+
+    Parameters
+    ----------
+    sigma_d : float
+        σd of Eq. 8 in metres: point-to-plane distance scale. Paper: 0.02.
+    depth_noise : bool
+        Widen σd for each region to ``sqrt(σd² + noise(z)²)``, ``noise(z) = 0.0012 + 0.0019 (z - 0.4)²``
+        the axial noise of a Kinect-type sensor at the region's RMS depth z (Nguyen, Izadi and
+        Lovell, 3DIMPVT 2012), so that far surfaces are not rejected as planes for their sensor noise.
+        False gives the paper's fixed σd.
+    sigma_n : float
+        σn of Eq. 8: scale of ``1 - n_x · n_p`` between a pixel's normal and the plane's. Paper: 0.3.
+    sigma_c : float
+        σc of Eq. 8 on HSV colour (hue, saturation, value in [0, 1], compared in the HSV cone
+        ``(s cos 2πh, s sin 2πh, v)`` so that hue wraps around). Paper: 0.1.
+    l_mid, sigma_l : float
+        Level prior of the objectness, Eq. 7: ``exp(-(l_R - l_mid)² / σl²)``. Paper: 0.3 and 0.2.
+    min_plane_inliers : int
+        A node becomes a plane candidate only with at least this many valid points. Paper: 5000,
+        stated for 640×480 frames; scaled by ``H·W / 640·480`` for other sizes (see :meth:`scaled`).
+    min_plane_area : float
+        Smallest plane candidate, in m² (area on the plane, from the pixels' footprints). Paper: 0.5.
+    color_spread : float
+        The colour scale of each plane is ``max(σc, color_spread · s_p)``, ``s_p`` the standard
+        deviation of the plane's colour, so textured surfaces (wood, carpet) are not shattered;
+        the authors' released code uses 2. Set 0 for the paper's fixed σc.
+    normal_spread : float
+        Likewise for σn: ``max(σn, normal_spread · s_p)`` with ``s_p`` the RMS of ``1 - n_x · n_p``
+        over the plane's own pixels, since normals of far surfaces are noisy (depth quantisation
+        of structured-light sensors). Set 0 for the paper's fixed σn.
+    max_plane_rms : float
+        Plane candidates must fit their points with an RMS distance of at most
+        ``max_plane_rms + 2 noise(z)`` metres, ``noise(z) = 0.0012 + 0.0019 (z - 0.4)²`` at the
+        region's RMS depth (the Kinect axial noise model, Nguyen et al. 2012). Ours: 0.01.
+    min_plane_normal_agreement : float
+        Smallest mean ``n_x · n_p`` of a plane candidate's pixels. Ours: 0.6; far surfaces of
+        depth sensors have noisy normals, and a candidate only has to be plausible: Eq. 8 decides.
+    pcl_plane_candidates : bool
+        Also propose the planes PCL's ``OrganizedMultiPlaneSegmentation`` finds (Trevor et al.
+        2013), with ``min_plane_inliers`` and σd as its size and distance thresholds. Robust
+        proposals for surfaces whose tree nodes also hold a little clutter; the paper samples
+        candidates from tree nodes only (False).
+    pcl_plane_angle : float
+        Its largest angle between neighbouring normals, degrees. Ours: 6 (PCL's default 3 loses
+        far, noisy surfaces).
+    pcl_plane_curvature : float
+        Its largest seed curvature. Ours: 0.01 (PCL's default 0.001).
+    max_plane_candidates : int
+        Candidates kept after merging near-duplicates (largest first). Ours: 64.
+    duplicate_plane_angle, duplicate_plane_offset : float
+        Two candidates closer than this angle (degrees) and offset (metres) are one candidate.
+    min_object_pixels, max_object_pixels : int
+        Regions with fewer or more pixels than these (at 640×480; scaled with the frame's size
+        like ``min_plane_inliers``) get the objectness ``min_objectness``: the authors' released
+        code uses 1000 and 150 000. Without the lower bound, every small texture blob is an object.
+    min_objectness : float
+        Lower clamp of f(R) in Eq. 7 before the logarithm, so that ``log f`` stays finite; the
+        authors' code uses 0.001.
+    hierarchy_max_pixels : int
+        The watershed and UCM are built on the boundary map reduced by an integer factor until it
+        has at most this many pixels (76 800 = 320×240); region statistics stay at full resolution.
+    boundary_quantization : int
+        The boundary map is quantised to this many levels before the watershed, which merges the
+        shallow minima that sensor noise creates into plateaus (fewer, better leaf regions).
+    normal_smoothing_size, max_depth_change_factor : float
+        PCL integral-image normal estimation parameters (pixels; relative depth change).
+    """
+
+    sigma_d: float = 0.02
+    depth_noise: bool = True
+    sigma_n: float = 0.3
+    sigma_c: float = 0.1
+    l_mid: float = 0.3
+    sigma_l: float = 0.2
+    min_plane_inliers: int = 5000
+    min_plane_area: float = 0.5
+    color_spread: float = 2.0
+    normal_spread: float = 2.0
+    max_plane_rms: float = 0.01
+    min_plane_normal_agreement: float = 0.6
+    pcl_plane_candidates: bool = True
+    pcl_plane_angle: float = 6.0
+    pcl_plane_curvature: float = 0.01
+    max_plane_candidates: int = 64
+    duplicate_plane_angle: float = 5.0
+    duplicate_plane_offset: float = 0.05
+    min_object_pixels: int = 1000
+    max_object_pixels: int = 150_000
+    min_objectness: float = 1e-3
+    hierarchy_max_pixels: int = 76_800
+    boundary_quantization: int = 64
+    normal_smoothing_size: float = 10.0
+    max_depth_change_factor: float = 0.02
+
+    def __post_init__(self):
+        positive = ("pcl_plane_angle", "sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness",
+                    "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle",
+                    "duplicate_plane_offset")
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if field.type in (bool, "bool"):
+                if not isinstance(value, bool):
+                    raise TypeError(f"SceneCutConfig.{field.name} must be True or False, got {value!r}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise TypeError(f"SceneCutConfig.{field.name} must be a finite number, got {value!r}")
+            if field.name in positive and value <= 0:
+                raise ValueError(f"SceneCutConfig.{field.name} must be positive, got {value}")
+            if value < 0:
+                raise ValueError(f"SceneCutConfig.{field.name} must not be negative, got {value}")
+        for name in ("min_plane_inliers", "min_object_pixels", "max_object_pixels", "max_plane_candidates", "hierarchy_max_pixels", "boundary_quantization"):
+            if not float(getattr(self, name)).is_integer():
+                raise TypeError(f"SceneCutConfig.{name} must be an integer, got {getattr(self, name)!r}")
+        if not 0 <= self.min_plane_normal_agreement <= 1:
+            raise ValueError("SceneCutConfig.min_plane_normal_agreement must lie in [0, 1]")
+        if self.hierarchy_max_pixels < 64:
+            raise ValueError("SceneCutConfig.hierarchy_max_pixels must be at least 64")
+        if self.boundary_quantization < 2:
+            raise ValueError("SceneCutConfig.boundary_quantization must be at least 2")
+
+    def replace(self, **changes) -> "SceneCutConfig":
+        """A copy with some parameters changed."""
+        return dataclasses.replace(self, **changes)
+
+    def scaled(self, name: str, n_pixels: int) -> int:
+        """A pixel-count parameter (``min_plane_inliers``, ``min_object_pixels``, ``max_object_pixels``)
+        scaled from the paper's 640×480 to a frame of ``n_pixels`` pixels."""
+        return max(1, round(getattr(self, name) * n_pixels / (640 * 480)))
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)

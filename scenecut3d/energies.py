@@ -1,0 +1,295 @@
+"""Node scores: region moments summed up the tree, plane candidates, objectness and goodness of fit.
+
+Every node's score is the best of ψ(R, object) = |R| log f(R) (Eq. 2 and 7) and ψ(R, p) =
+Σ_{x∈R} log g(x, p) (Eq. 2 and 8) over all candidate planes p. The region moments of the leaves
+are computed once (native core) and summed up the tree, so each of these costs O(1) per node and
+candidate, whatever the region's size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import higra as hg
+import numpy as np
+
+from .config import SceneCutConfig
+from .frame import Frame
+from .geometry import RegionMoments, detect_planes, region_moments
+from .hierarchy import Hierarchy
+
+__all__ = ["NodeScores", "score_nodes", "objectness", "plane_log_likelihood", "hsv_cone", "kinect_axial_noise"]
+
+
+def hsv_cone(rgb: np.ndarray) -> np.ndarray:
+    """(…, 3) uint8 RGB → (…, 3) float32 HSV cone coordinates ``(s cos 2πh, s sin 2πh, v)``, so hue wraps around."""
+    hsv = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.float32) * np.float32(1 / 255), cv2.COLOR_RGB2HSV)
+    hue = np.deg2rad(hsv[..., 0])
+    return np.stack([hsv[..., 1] * np.cos(hue), hsv[..., 1] * np.sin(hue), hsv[..., 2]], axis=-1).astype(np.float32)
+
+
+def kinect_axial_noise(z):
+    """Axial depth noise σ(z) = 0.0012 + 0.0019 (z − 0.4)² m of a Kinect-type sensor (Nguyen, Izadi, Lovell, 3DIMPVT 2012)."""
+    return 0.0012 + 0.0019 * (np.asarray(z) - 0.4) ** 2
+
+
+def objectness(altitudes: np.ndarray, parents: np.ndarray, l_mid: float = 0.3, sigma_l: float = 0.2) -> np.ndarray:
+    """Eq. 7: ``f(R) = |b_ex − b_in| exp(−(l_R − l_mid)² / σl²)``.
+
+    ``b_in`` is the UCM level at which R is formed (the strongest of its internal contours that
+    merged it; 0 for leaves), ``b_ex`` the level at which it merges into its parent (1 for the
+    root), and the region's level ``l_R`` is ``b_in``, the level where it appears.
+    """
+    b_in = altitudes
+    b_ex = altitudes[parents].copy()
+    root = parents == np.arange(len(parents))
+    b_ex[root] = 1.0
+    return np.abs(b_ex - b_in) * np.exp(-((b_in - l_mid) ** 2) / sigma_l**2)
+
+
+def _quadratic(second_moments: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """``vᵀ M_k v`` for every node k (M: (K, 3, 3)) and vector v (V: (P, 3)) → (K, P)."""
+    outer = (vectors[:, :, None] * vectors[:, None, :]).reshape(len(vectors), 9)
+    return second_moments.reshape(len(second_moments), 9) @ outer.T
+
+
+def _bend(moments: RegionMoments, plane_normals: np.ndarray) -> np.ndarray:
+    """``Σ (1 − n·n_x)²`` over each region's points with a normal, for every plane normal → (R, P)."""
+    return moments.count_n.astype(np.float64)[:, None] - 2 * (moments.sum_n @ plane_normals.T) + _quadratic(moments.sum_nn, plane_normals)
+
+
+def plane_log_likelihood(moments: RegionMoments, planes: np.ndarray, plane_colors: np.ndarray,
+                         normal_sigmas: np.ndarray, color_sigmas: np.ndarray, config: SceneCutConfig) -> np.ndarray:
+    """Eq. 8 summed over each region: ``Σ_{x∈R} log g(x, p)`` for every region and plane → (R, P).
+
+    ``planes`` (P, 4), ``plane_colors`` (P, 3) mean HSV-cone colours, ``normal_sigmas`` and
+    ``color_sigmas`` (P,) the σn and σc of each plane (the paper's constants, or their per-plane
+    widening: ``SceneCutConfig.normal_spread`` and ``color_spread``).
+
+    With the moments of R (N = count, Σx, Σxxᵀ, Σn, Σnnᵀ, Σc, Σc²) and a plane (n, d, colour c_p):
+    ``Σ(n·x + d)² = nᵀ(Σxxᵀ)n + 2d n·Σx + N d²``, ``Σ(1 − n·n_x)² = N_n − 2 n·Σn_x + nᵀ(Σn_x n_xᵀ)n`` and
+    ``Σ‖c − c_p‖² = ΣΣc² − 2 c_p·Σc + N‖c_p‖²``, each divided by its σ² (Pham et al. 2018, Eq. 8);
+    with ``config.depth_noise`` σd² of each region grows by the sensor's axial noise² at its RMS depth.
+    """
+    n, d = planes[:, :3], planes[:, 3]
+    count = moments.count.astype(np.float64)[:, None]
+    sigma_d2 = np.full(len(count), config.sigma_d**2)
+    if config.depth_noise:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms_z = np.sqrt(moments.sum_xx[:, 2, 2] / moments.count)
+        sigma_d2 = sigma_d2 + np.nan_to_num(kinect_axial_noise(rms_z)) ** 2
+    distance = _quadratic(moments.sum_xx, n) + 2 * d[None, :] * (moments.sum_x @ n.T) + count * d[None, :] ** 2
+    bend = _bend(moments, n)
+    color = moments.sum_cc.sum(axis=1)[:, None] - 2 * (moments.sum_c @ plane_colors.T) + count * (plane_colors**2).sum(axis=1)[None, :]
+    return -(
+        np.maximum(distance, 0) / sigma_d2[:, None]
+        + np.maximum(bend, 0) / normal_sigmas[None, :] ** 2
+        + np.maximum(color, 0) / color_sigmas[None, :] ** 2
+    )
+
+
+@dataclass(eq=False)
+class NodeScores:
+    """Per-node quantities of the hierarchy (K nodes, P plane candidates).
+
+    Attributes
+    ----------
+    pixels : (K,) int64
+        Pixels of each node's region (valid depth or not).
+    moments : RegionMoments
+        Region moments of every node (sums over the node's leaves).
+    sum_z3 : (K,) float64
+        Σ z³ over the node's valid points: a region on plane (n, d) covers Σ z³ / (fx fy |d|) m².
+    node_planes : (K, 4)
+        Least-squares plane n·x + d = 0 of every node (NaN with fewer than 3 points).
+    node_rms : (K,)
+        RMS point-to-plane distance of that fit.
+    objectness : (K,)
+        f(R), Eq. 7.
+    object_score : (K,)
+        ψ(R, object) = |R| log f(R), |R| counting valid points.
+    candidates, candidate_colors : (P, 4), (P, 3)
+        Plane candidates: equation and mean HSV-cone colour.
+    candidate_normal_sigmas, candidate_color_sigmas, candidate_nodes : (P,)
+        Their σn and σc in Eq. 8, and the node each was fitted on (−1: found by PCL's
+        multi-plane segmentation).
+    plane_score : (K, P)
+        ψ(R, p) = Σ log g(x, p) for every node and candidate.
+    """
+
+    pixels: np.ndarray
+    moments: RegionMoments
+    sum_z3: np.ndarray
+    node_planes: np.ndarray
+    node_rms: np.ndarray
+    objectness: np.ndarray
+    object_score: np.ndarray
+    candidates: np.ndarray
+    candidate_colors: np.ndarray
+    candidate_normal_sigmas: np.ndarray
+    candidate_color_sigmas: np.ndarray
+    candidate_nodes: np.ndarray
+    plane_score: np.ndarray
+
+    @property
+    def best_plane(self) -> np.ndarray:
+        """(K,) index of each node's best candidate plane, −1 when there is none."""
+        if self.plane_score.shape[1] == 0:
+            return np.full(len(self.pixels), -1)
+        return self.plane_score.argmax(axis=1)
+
+    @property
+    def node_label(self) -> np.ndarray:
+        """(K,) the label each node takes when selected: −1 object, else its best plane's index."""
+        best = self.best_plane
+        if self.plane_score.shape[1] == 0:
+            return best
+        plane_best = self.plane_score[np.arange(len(best)), best]
+        return np.where(plane_best > self.object_score, best, -1)
+
+    @property
+    def node_score(self) -> np.ndarray:
+        """(K,) ψ of each node under its best label."""
+        if self.plane_score.shape[1] == 0:
+            return self.object_score
+        return np.maximum(self.object_score, self.plane_score.max(axis=1))
+
+
+def _moment_matrix(m: RegionMoments) -> np.ndarray:
+    return np.concatenate(
+        [m.count[:, None], m.sum_x, m.sum_xx.reshape(-1, 9), m.count_n[:, None], m.sum_n,
+         m.sum_nn.reshape(-1, 9), m.sum_c, m.sum_cc], axis=1
+    ).astype(np.float64)
+
+
+def _moments_from_matrix(a: np.ndarray) -> RegionMoments:
+    k = len(a)
+    return RegionMoments(
+        count=np.rint(a[:, 0]).astype(np.int64), sum_x=a[:, 1:4], sum_xx=a[:, 4:13].reshape(k, 3, 3),
+        count_n=np.rint(a[:, 13]).astype(np.int64), sum_n=a[:, 14:17], sum_nn=a[:, 17:26].reshape(k, 3, 3),
+        sum_c=a[:, 26:29], sum_cc=a[:, 29:32], n_regions=k,
+    )
+
+
+@dataclass(eq=False)
+class _PlanePool:
+    """Plane proposals with the moments and Σz³ of the points they were fitted on."""
+
+    planes: np.ndarray
+    own: RegionMoments
+    own_z3: np.ndarray
+    source_node: np.ndarray  # the proposing node, −1 for PCL's multi-plane segmentation
+
+
+def _pcl_proposals(frame: Frame, normals: np.ndarray, colors: np.ndarray, config: SceneCutConfig) -> _PlanePool:
+    labels, planes = detect_planes(
+        frame, normals, min_inliers=config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]),
+        angular_threshold_deg=config.pcl_plane_angle, distance_threshold=config.sigma_d,
+        max_curvature=config.pcl_plane_curvature)
+    own = region_moments(frame.xyz, normals, colors, labels - 1, len(planes))
+    z = frame.depth.ravel()
+    on_plane = labels.ravel() > 0
+    z3 = np.bincount(labels.ravel()[on_plane] - 1, weights=z[on_plane].astype(np.float64) ** 3, minlength=len(planes))
+    return _PlanePool(planes, own, z3, np.full(len(planes), -1))
+
+
+def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -> np.ndarray:
+    """Proposals passing the size, fit and area filters, near-duplicates merged, in pool order by size."""
+    own, planes = pool.own, pool.planes
+    count = own.count.astype(np.float64)
+    n, d = planes[:, :3], planes[:, 3]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        squared = np.einsum("pi,pij,pj->p", n, own.sum_xx, n) + 2 * d * np.einsum("pi,pi->p", own.sum_x, n) + count * d**2
+        rms = np.sqrt(np.maximum(squared, 0) / count)
+        rms_z = np.sqrt(own.sum_xx[:, 2, 2] / count)
+        agreement = np.einsum("pi,pi->p", own.sum_n, n) / own.count_n
+        area = pool.own_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(d))
+    ok = (
+        (own.count >= config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]))
+        & np.isfinite(planes).all(axis=1)
+        & (rms <= config.max_plane_rms + 2 * kinect_axial_noise(rms_z))
+        & (agreement >= config.min_plane_normal_agreement)
+        & (area >= config.min_plane_area)
+    )
+    proposals = np.flatnonzero(ok)
+    # PCL's planes first (robust fits), then the nodes', each group largest first.
+    proposals = proposals[np.lexsort((-count[proposals], pool.source_node[proposals] >= 0))]
+    cos_limit = np.cos(np.deg2rad(config.duplicate_plane_angle))
+    kept: list[int] = []
+    for i in proposals:
+        if any(n[k] @ n[i] >= cos_limit and abs(d[k] - d[i]) <= config.duplicate_plane_offset for k in kept):
+            continue
+        kept.append(i)
+        if len(kept) == config.max_plane_candidates:
+            break
+    return np.asarray(kept, dtype=np.int64)
+
+
+def _concat_moments(parts: list[RegionMoments]) -> RegionMoments:
+    return _moments_from_matrix(np.concatenate([_moment_matrix(m) for m in parts], axis=0))
+
+
+def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config: SceneCutConfig | None = None) -> NodeScores:
+    """Compute every node's object and plane scores (Eq. 2, 5, 7, 8).
+
+    Parameters
+    ----------
+    frame : Frame
+    normals : (H, W, 3) float32
+        Unit normals toward the camera, NaN where undefined.
+    hierarchy : Hierarchy
+    config : SceneCutConfig, optional
+
+    Returns
+    -------
+    NodeScores
+
+    References
+    ----------
+    T. T. Pham, T.-T. Do, N. Sünderhauf, I. Reid, "SceneCut: Joint Geometric and Object
+    Segmentation for Indoor Scenes", ICRA 2018, Eq. 2, 5, 7 and 8.
+    """
+    config = config or SceneCutConfig()
+    tree = hierarchy.tree
+    n_leaves = hierarchy.n_leaves
+    leaf_labels = hierarchy.leaf_labels
+    colors = hsv_cone(frame.color)
+    leaf = region_moments(frame.xyz, normals, colors, leaf_labels, n_leaves)
+    flat = leaf_labels.ravel()
+    z = frame.depth.ravel()
+    valid = np.isfinite(z)
+    leaf_pixels = np.bincount(flat, minlength=n_leaves).astype(np.float64)
+    leaf_z3 = np.bincount(flat[valid], weights=z[valid].astype(np.float64) ** 3, minlength=n_leaves)
+    leaf_matrix = np.concatenate([_moment_matrix(leaf), leaf_pixels[:, None], leaf_z3[:, None]], axis=1)
+    node_matrix = np.asarray(hg.accumulate_sequential(tree, leaf_matrix, hg.Accumulators.sum))
+    moments = _moments_from_matrix(node_matrix[:, :32])
+    pixels = np.rint(node_matrix[:, 32]).astype(np.int64)
+    sum_z3 = node_matrix[:, 33]
+
+    plane_normals, offsets, rms = moments.fit_planes()
+    node_planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
+    pool = _PlanePool(node_planes, moments, sum_z3, np.arange(len(node_planes)))
+    if config.pcl_plane_candidates:
+        pcl = _pcl_proposals(frame, normals, colors, config)
+        pool = _PlanePool(np.concatenate([pcl.planes, node_planes]), _concat_moments([pcl.own, moments]),
+                          np.concatenate([pcl.own_z3, sum_z3]), np.concatenate([pcl.source_node, pool.source_node]))
+    chosen = _select_candidates(pool, config, frame)
+    candidates = pool.planes[chosen]
+    candidate_nodes = pool.source_node[chosen]
+    own = pool.own.take(chosen)
+    own_count = own.count[:, None].astype(np.float64)
+    candidate_colors = (own.sum_c / own_count).reshape(-1, 3)
+    color_spread = np.sqrt(np.maximum((own.sum_cc / own_count - candidate_colors**2).sum(axis=1), 0))
+    color_sigmas = np.maximum(config.sigma_c, config.color_spread * color_spread)
+    own_bend = np.diagonal(_bend(own, candidates[:, :3])) / np.maximum(own.count_n, 1)
+    normal_sigmas = np.maximum(config.sigma_n, config.normal_spread * np.sqrt(np.maximum(own_bend, 0)))
+    plane_score = plane_log_likelihood(moments, candidates, candidate_colors, normal_sigmas, color_sigmas, config)
+
+    f = objectness(hierarchy.altitudes, tree.parents(), config.l_mid, config.sigma_l)
+    n_pixels = frame.shape[0] * frame.shape[1]
+    size_ok = (pixels >= config.scaled("min_object_pixels", n_pixels)) & (pixels <= config.scaled("max_object_pixels", n_pixels))
+    f = np.where(size_ok, f, config.min_objectness)
+    object_score = moments.count * np.log(np.maximum(f, config.min_objectness))
+    return NodeScores(pixels, moments, sum_z3, node_planes, rms, f, object_score, candidates,
+                      candidate_colors, normal_sigmas, color_sigmas, candidate_nodes, plane_score)

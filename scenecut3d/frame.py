@@ -1,0 +1,349 @@
+"""Input stage: one organized RGB-D frame, from Open3D, numpy arrays or image files.
+
+A :class:`Frame` is the H×W grid of back-projected points (metres, NaN where the depth is invalid),
+the H×W×3 ``uint8`` colour and the pinhole :class:`Intrinsics`. Pixel ``(v, u)`` of every array is
+pixel ``(v, u)`` of the input images: nothing is reordered or dropped, and no depth is truncated.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Intrinsics", "Frame", "as_frame", "read_intrinsics", "read_image"]
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole camera intrinsics.
+
+    A pixel ``(u, v)`` (column, row; integer coordinates at pixel centres, as Open3D's
+    ``create_from_rgbd_image``) with depth ``z`` back-projects to
+    ``((u - cx) z / fx, (v - cy) z / fy, z)``.
+    """
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def __post_init__(self):
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+                raise ValueError(f"intrinsics {name} must be a positive integer, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise TypeError(f"intrinsics {name} must be a number, got {value!r}") from None
+            if not math.isfinite(value):
+                raise ValueError(f"intrinsics {name} must be finite, got {value}")
+            object.__setattr__(self, name, value)
+        if self.fx <= 0 or self.fy <= 0:
+            raise ValueError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
+
+    @classmethod
+    def primesense(cls) -> "Intrinsics":
+        """Open3D's ``PinholeCameraIntrinsicParameters.PrimeSenseDefault``: 640×480, f = 525, c = (319.5, 239.5)."""
+        return cls(640, 480, 525.0, 525.0, 319.5, 239.5)
+
+    @classmethod
+    def from_open3d(cls, intrinsic) -> "Intrinsics":
+        """From an ``open3d.camera.PinholeCameraIntrinsic``."""
+        fx, fy = intrinsic.get_focal_length()
+        cx, cy = intrinsic.get_principal_point()
+        return cls(intrinsic.width, intrinsic.height, fx, fy, cx, cy)
+
+    def to_open3d(self):
+        """As an ``open3d.camera.PinholeCameraIntrinsic``."""
+        import open3d as o3d
+
+        return o3d.camera.PinholeCameraIntrinsic(self.width, self.height, self.fx, self.fy, self.cx, self.cy)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 3×3 camera matrix K."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def to_dict(self) -> dict:
+        return {"width": self.width, "height": self.height, "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy}
+
+
+def read_intrinsics(path_or_dict) -> Intrinsics:
+    """Read intrinsics from a JSON file or a dict.
+
+    Two layouts are accepted: flat ``{"width", "height", "fx", "fy", "cx", "cy"}`` (the layout of
+    ``index.json`` files), and Open3D's ``{"width", "height", "intrinsic_matrix": [9 numbers,
+    column-major]}`` written by ``open3d.io.write_pinhole_camera_intrinsic``.
+    """
+    if isinstance(path_or_dict, dict):
+        data, source = path_or_dict, "intrinsics dict"
+    else:
+        source = os.fspath(path_or_dict)
+        try:
+            with open(source, encoding="utf-8") as f:
+                data = json.load(f)
+        except OSError as e:
+            raise ValueError(f"cannot read intrinsics file {source!r}: {e.strerror or e}") from None
+        except json.JSONDecodeError as e:
+            raise ValueError(f"intrinsics file {source!r} is not valid JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: expected a JSON object")
+    try:
+        if "intrinsic_matrix" in data:
+            k = np.asarray(data["intrinsic_matrix"], dtype=float).reshape(3, 3).T
+            return Intrinsics(data["width"], data["height"], k[0, 0], k[1, 1], k[0, 2], k[1, 2])
+        return Intrinsics(*(data[key] for key in ("width", "height", "fx", "fy", "cx", "cy")))
+    except KeyError as e:
+        raise ValueError(f"{source}: missing intrinsics field {e.args[0]!r}") from None
+
+
+def read_image(path) -> np.ndarray:
+    """Read a colour or depth image into a numpy array, keeping its bit depth (16-bit PNG stays uint16)."""
+    from PIL import Image, UnidentifiedImageError
+
+    path = os.fspath(path)
+    try:
+        with Image.open(path) as image:
+            image.load()
+            if image.mode in ("I;16", "I;16B", "I;16L"):
+                return np.array(image, dtype=np.uint16)
+            if image.mode == "I":
+                return np.array(image).astype(np.int64).clip(0, 65535).astype(np.uint16)
+            if image.mode not in ("L", "RGB", "F"):
+                image = image.convert("RGB")
+            return np.array(image)
+    except FileNotFoundError:
+        raise ValueError(f"image file not found: {path!r}") from None
+    except (UnidentifiedImageError, OSError, SyntaxError) as e:
+        raise ValueError(f"cannot read image {path!r}: {e}") from None
+
+
+def _colour_to_uint8(color) -> np.ndarray:
+    color = np.asarray(color)
+    if color.ndim == 2:
+        color = np.repeat(color[:, :, None], 3, axis=2)
+    if color.ndim != 3 or color.shape[2] not in (3, 4):
+        raise ValueError(f"colour must be H×W, H×W×3 or H×W×4, got shape {color.shape}")
+    color = color[:, :, :3]
+    if color.dtype == np.uint8:
+        return np.ascontiguousarray(color)
+    if color.dtype == np.uint16:
+        return np.ascontiguousarray((color >> 8).astype(np.uint8))
+    if np.issubdtype(color.dtype, np.floating):
+        if not np.isfinite(color).all():
+            raise ValueError("colour contains NaN or infinite values")
+        if color.min() < 0 or color.max() > 1:
+            raise ValueError("floating-point colour must lie in [0, 1]")
+        return np.ascontiguousarray(np.round(color * 255).astype(np.uint8))
+    raise TypeError(f"colour must be uint8, uint16 or float in [0, 1], got dtype {color.dtype}")
+
+
+def _depth_to_metres(depth, depth_scale) -> np.ndarray:
+    depth = np.asarray(depth)
+    if depth.ndim == 3 and depth.shape[2] == 1:
+        depth = depth[:, :, 0]
+    if depth.ndim != 2:
+        raise ValueError(f"depth must be H×W, got shape {depth.shape}")
+    if depth.dtype == bool or not (np.issubdtype(depth.dtype, np.integer) or np.issubdtype(depth.dtype, np.floating)):
+        raise TypeError(f"depth must be an integer or floating-point array, got dtype {depth.dtype}")
+    if depth_scale is None:
+        depth_scale = 1000.0 if np.issubdtype(depth.dtype, np.integer) else 1.0
+    depth_scale = float(depth_scale)
+    if not math.isfinite(depth_scale) or depth_scale <= 0:
+        raise ValueError(f"depth_scale must be a positive number, got {depth_scale}")
+    metres = depth.astype(np.float32) / np.float32(depth_scale)
+    finite = np.isfinite(metres)
+    if (metres[finite] < 0).any():
+        raise ValueError("depth contains negative values")
+    metres[~finite | (metres <= 0)] = np.nan
+    return metres
+
+
+@dataclass(eq=False)
+class Frame:
+    """An organized RGB-D frame.
+
+    Attributes
+    ----------
+    xyz : (H, W, 3) float32
+        Camera-frame points in metres (x right, y down, z forward); NaN where the depth is invalid.
+    color : (H, W, 3) uint8
+        RGB colour of every pixel.
+    intrinsics : Intrinsics
+        The pinhole camera that produced ``xyz``.
+    """
+
+    xyz: np.ndarray
+    color: np.ndarray
+    intrinsics: Intrinsics
+
+    def __post_init__(self):
+        xyz, color = self.xyz, self.color
+        if not isinstance(self.intrinsics, Intrinsics):
+            raise TypeError(f"intrinsics must be an Intrinsics, got {type(self.intrinsics).__name__}")
+        if not isinstance(xyz, np.ndarray) or xyz.dtype != np.float32 or xyz.ndim != 3 or xyz.shape[2] != 3:
+            raise TypeError("xyz must be an H×W×3 float32 array")
+        if not isinstance(color, np.ndarray) or color.dtype != np.uint8 or color.shape != xyz.shape:
+            raise TypeError(f"color must be a uint8 array of shape {xyz.shape}")
+        if xyz.shape[:2] != (self.intrinsics.height, self.intrinsics.width):
+            raise ValueError(
+                f"frame is {xyz.shape[1]}×{xyz.shape[0]} but the intrinsics are "
+                f"{self.intrinsics.width}×{self.intrinsics.height}"
+            )
+        self.xyz = np.ascontiguousarray(xyz)
+        self.color = np.ascontiguousarray(color)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(H, W)."""
+        return self.xyz.shape[:2]
+
+    @property
+    def depth(self) -> np.ndarray:
+        """(H, W) float32 depth in metres, NaN where invalid."""
+        return self.xyz[:, :, 2]
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(H, W) bool: pixels with a valid depth."""
+        return np.isfinite(self.xyz[:, :, 2])
+
+    # -- constructors ------------------------------------------------------------------------------
+
+    @classmethod
+    def from_arrays(cls, color, depth, intrinsics: Intrinsics | None = None, depth_scale: float | None = None) -> "Frame":
+        """Build a frame from colour and depth arrays.
+
+        Parameters
+        ----------
+        color : (H, W, 3) uint8, (H, W, 4), (H, W) grey, uint16 or float in [0, 1]
+        depth : (H, W) integer or float array
+            Zero, NaN and infinite values are invalid depth.
+        intrinsics : Intrinsics, optional
+            Defaults to :meth:`Intrinsics.primesense` (640×480 only).
+        depth_scale : float, optional
+            Raw units per metre: ``depth_metres = depth / depth_scale``. Defaults to 1000 (millimetres:
+            NYU, Kinect, RealSense) for integer depth and 1 (metres) for floating-point depth. TUM uses 5000.
+        """
+        depth_m = _depth_to_metres(depth, depth_scale)
+        color8 = _colour_to_uint8(color)
+        if color8.shape[:2] != depth_m.shape:
+            raise ValueError(f"colour is {color8.shape[1]}×{color8.shape[0]} but depth is {depth_m.shape[1]}×{depth_m.shape[0]}")
+        if intrinsics is None:
+            intrinsics = Intrinsics.primesense()
+            if depth_m.shape != (intrinsics.height, intrinsics.width):
+                raise ValueError(
+                    f"no intrinsics given and the frame is {depth_m.shape[1]}×{depth_m.shape[0]}; the default "
+                    "(Open3D's PrimeSense) is 640×480: pass the camera's intrinsics"
+                )
+        elif not isinstance(intrinsics, Intrinsics):
+            intrinsics = _intrinsics_from_any(intrinsics)
+        if depth_m.shape != (intrinsics.height, intrinsics.width):
+            raise ValueError(
+                f"depth is {depth_m.shape[1]}×{depth_m.shape[0]} but the intrinsics are {intrinsics.width}×{intrinsics.height}"
+            )
+        if not np.isfinite(depth_m).any():
+            raise ValueError("depth has no valid pixel (all zero, NaN or infinite)")
+        return cls(backproject(depth_m, intrinsics), color8, intrinsics)
+
+    @classmethod
+    def from_files(cls, color_path, depth_path, intrinsics=None, depth_scale: float | None = None) -> "Frame":
+        """Read a colour image (8-bit) and a depth image (16-bit PNG, raw units) from disk.
+
+        ``intrinsics`` is an :class:`Intrinsics`, an Open3D intrinsic, a dict or a JSON path
+        (see :func:`read_intrinsics`).
+        """
+        color, depth = read_image(color_path), read_image(depth_path)
+        if depth.ndim == 3:
+            raise ValueError(f"depth image {os.fspath(depth_path)!r} has {depth.shape[2]} channels; expected a single-channel image")
+        return cls.from_arrays(color, depth, _intrinsics_from_any(intrinsics) if intrinsics is not None else None, depth_scale)
+
+    @classmethod
+    def from_open3d(cls, rgbd, intrinsic=None, depth_scale: float | None = None) -> "Frame":
+        """From an ``open3d.geometry.RGBDImage`` or an ``open3d.t.geometry.RGBDImage``.
+
+        A legacy ``RGBDImage`` already holds depth in metres (Open3D divided by its ``depth_scale``
+        and zeroed everything beyond ``depth_trunc``, 3 m by default: create it with
+        ``depth_trunc=float('inf')`` to keep far pixels, or use :meth:`from_files`). A tensor
+        ``RGBDImage`` holds raw depth: integer depth is divided by ``depth_scale`` (default 1000).
+        ``intrinsic`` defaults to Open3D's PrimeSense camera (640×480, f = 525, c = (319.5, 239.5)).
+        """
+        import open3d as o3d
+
+        if isinstance(rgbd, o3d.geometry.RGBDImage):
+            color, depth = np.asarray(rgbd.color), np.asarray(rgbd.depth)
+            if depth_scale is None and np.issubdtype(depth.dtype, np.floating):
+                depth_scale = 1.0
+        elif isinstance(rgbd, o3d.t.geometry.RGBDImage):
+            color = rgbd.color.as_tensor().cpu().numpy()
+            depth = rgbd.depth.as_tensor().cpu().numpy()
+        else:
+            raise TypeError(f"expected an open3d RGBDImage, got {type(rgbd).__name__}")
+        if color.size == 0 or depth.size == 0:
+            raise ValueError("the RGBDImage is empty")
+        intrinsics = _intrinsics_from_any(intrinsic) if intrinsic is not None else None
+        return cls.from_arrays(color, depth, intrinsics, depth_scale)
+
+    def to_open3d_point_cloud(self, mask: np.ndarray | None = None):
+        """The valid points (optionally only where ``mask``) as an ``open3d.geometry.PointCloud``, in row-major pixel order."""
+        import open3d as o3d
+
+        keep = self.valid if mask is None else (self.valid & mask)
+        cloud = o3d.geometry.PointCloud()
+        cloud.points = o3d.utility.Vector3dVector(self.xyz[keep].astype(np.float64))
+        cloud.colors = o3d.utility.Vector3dVector(self.color[keep].astype(np.float64) / 255.0)
+        return cloud
+
+
+def backproject(depth_m: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
+    """H×W depth in metres (NaN invalid) → H×W×3 float32 points, NaN where invalid."""
+    h, w = depth_m.shape
+    u = (np.arange(w, dtype=np.float32) - np.float32(intrinsics.cx)) / np.float32(intrinsics.fx)
+    v = (np.arange(h, dtype=np.float32) - np.float32(intrinsics.cy)) / np.float32(intrinsics.fy)
+    xyz = np.empty((h, w, 3), dtype=np.float32)
+    xyz[:, :, 0] = depth_m * u[None, :]
+    xyz[:, :, 1] = depth_m * v[:, None]
+    xyz[:, :, 2] = depth_m
+    return xyz
+
+
+def _intrinsics_from_any(intrinsic) -> Intrinsics:
+    if isinstance(intrinsic, Intrinsics):
+        return intrinsic
+    if isinstance(intrinsic, dict) or isinstance(intrinsic, (str, os.PathLike)):
+        return read_intrinsics(intrinsic)
+    if hasattr(intrinsic, "get_focal_length") and hasattr(intrinsic, "get_principal_point"):
+        return Intrinsics.from_open3d(intrinsic)
+    raise TypeError(f"cannot use {type(intrinsic).__name__} as intrinsics")
+
+
+def as_frame(data, intrinsic=None, depth_scale: float | None = None) -> Frame:
+    """Turn what the user has into a :class:`Frame`.
+
+    ``data`` is a :class:`Frame`, an Open3D ``RGBDImage`` (legacy or tensor), or a ``(color, depth)``
+    pair of arrays or of image paths.
+    """
+    if isinstance(data, Frame):
+        return data
+    if isinstance(data, (tuple, list)) and len(data) == 2:
+        color, depth = data
+        if isinstance(color, (str, os.PathLike)) and isinstance(depth, (str, os.PathLike)):
+            return Frame.from_files(color, depth, intrinsic, depth_scale)
+        intrinsics = _intrinsics_from_any(intrinsic) if intrinsic is not None else None
+        return Frame.from_arrays(color, depth, intrinsics, depth_scale)
+    type_name = type(data).__module__ + "." + type(data).__name__
+    if type_name.startswith("open3d"):
+        return Frame.from_open3d(data, intrinsic, depth_scale)
+    raise TypeError(
+        f"cannot segment a {type(data).__name__}: pass an open3d RGBDImage, a (color, depth) pair or a scenecut3d.Frame"
+    )

@@ -1,0 +1,174 @@
+"""Hierarchy stage: oriented watershed and Ultrametric Contour Map over a boundary map.
+
+The hierarchy is Arbeláez et al.'s OWT-UCM, computed by higra's ``mean_pb_hierarchy``: a
+watershed over-segmentation of the boundary map, its region adjacency graph re-weighted by the
+oriented watershed transform, then regions merged greedily by the mean boundary strength along
+their common contour. The leaves are the watershed regions (not pixels); each node's altitude is
+the UCM level in [0, 1] at which it is formed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import higra as hg
+import numpy as np
+
+from .boundary import BoundaryMap
+from .config import SceneCutConfig
+
+__all__ = ["Hierarchy", "build_hierarchy", "reduction_factor"]
+
+
+@dataclass(eq=False)
+class Hierarchy:
+    """A region tree over the frame.
+
+    Attributes
+    ----------
+    tree : higra.Tree
+        Leaves ``0 .. n_leaves-1`` are watershed regions; every parent index is larger than its children's.
+    altitudes : (n_nodes,) float64 in [0, 1]
+        UCM level at which each node is formed (0 for leaves).
+    leaf_labels : (H, W) int32
+        The leaf region of every pixel, at the frame's resolution.
+    factor : int
+        The boundary map was reduced by this integer factor before the watershed.
+    """
+
+    tree: hg.Tree
+    altitudes: np.ndarray
+    leaf_labels: np.ndarray
+    factor: int
+    _reduced_labels: np.ndarray
+    _leaf_graph: object
+
+    @property
+    def n_leaves(self) -> int:
+        return self.tree.num_leaves()
+
+    @property
+    def n_nodes(self) -> int:
+        return self.tree.num_vertices()
+
+    @property
+    def parents(self) -> np.ndarray:
+        return self.tree.parents()
+
+    def ucm(self) -> np.ndarray:
+        """The Ultrametric Contour Map as an (H, W) float32 image: per pixel, the UCM level of its strongest adjacent contour."""
+        vertex_labels = self._reduced_labels
+        ucm = np.zeros(vertex_labels.shape, dtype=np.float32)
+        if self.n_leaves == 1:
+            return _upsample(ucm, self.factor, self.leaf_labels.shape)
+        # The saliency on the region graph is the UCM level of each pair of adjacent leaves.
+        rag_weights = hg.saliency(self.tree, self.altitudes, self._leaf_graph, handle_rag=False)
+        lut = _rag_weight_lookup(self._leaf_graph, rag_weights)
+        left, right = vertex_labels[:, :-1], vertex_labels[:, 1:]
+        up, down = vertex_labels[:-1, :], vertex_labels[1:, :]
+        horizontal = lut(left, right)
+        vertical = lut(up, down)
+        np.maximum(ucm[:, 1:], horizontal, out=ucm[:, 1:])
+        np.maximum(ucm[1:, :], vertical, out=ucm[1:, :])
+        return _upsample(ucm, self.factor, self.leaf_labels.shape)
+
+    def horizontal_cut(self, level: float) -> np.ndarray:
+        """(H, W) int32 labels of the flat segmentation at UCM ``level`` (regions merged below it), 1-based."""
+        explorer = hg.HorizontalCutExplorer(self.tree, self.altitudes)
+        cut = explorer.horizontal_cut_from_altitude(float(level))
+        leaf_region = np.asarray(cut.labelisation_leaves(self.tree, self._leaf_graph, handle_rag=False)).ravel()
+        _, compact = np.unique(leaf_region, return_inverse=True)
+        return (compact.reshape(-1).astype(np.int32) + 1)[self.leaf_labels]
+
+
+def _rag_weight_lookup(rag, rag_weights):
+    sources, targets = rag.edge_list()
+    n = rag.num_vertices()
+    keys = np.minimum(sources, targets).astype(np.int64) * n + np.maximum(sources, targets)
+    order = np.argsort(keys)
+    keys, values = keys[order], np.asarray(rag_weights, dtype=np.float32)[order]
+
+    def lookup(a, b):
+        out = np.zeros(a.shape, dtype=np.float32)
+        differ = a != b
+        if differ.any():
+            aa, bb = a[differ].astype(np.int64), b[differ].astype(np.int64)
+            query = np.minimum(aa, bb) * n + np.maximum(aa, bb)
+            out[differ] = values[np.searchsorted(keys, query)]
+        return out
+
+    return lookup
+
+
+def reduction_factor(shape: tuple[int, int], max_pixels: int) -> int:
+    """Smallest integer k such that the k-fold reduced image has at most ``max_pixels`` pixels."""
+    h, w = shape
+    k = max(1, int(math.floor(math.sqrt(h * w / max_pixels))))
+    while math.ceil(h / k) * math.ceil(w / k) > max_pixels:
+        k += 1
+    return k
+
+
+def _reduce_max(strength: np.ndarray, orientation: np.ndarray, k: int):
+    """k×k max-pooling of the strength (thin boundaries survive), with the orientation of each block's maximum."""
+    if k == 1:
+        return strength, orientation
+    h, w = strength.shape
+    hh, ww = math.ceil(h / k), math.ceil(w / k)
+    pad = ((0, hh * k - h), (0, ww * k - w))
+    s = np.pad(strength, pad, mode="edge").reshape(hh, k, ww, k).transpose(0, 2, 1, 3).reshape(hh, ww, k * k)
+    o = np.pad(orientation, pad, mode="edge").reshape(hh, k, ww, k).transpose(0, 2, 1, 3).reshape(hh, ww, k * k)
+    arg = s.argmax(axis=2)[:, :, None]
+    return np.take_along_axis(s, arg, 2)[:, :, 0], np.take_along_axis(o, arg, 2)[:, :, 0]
+
+
+def _upsample(image: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndarray:
+    if k == 1:
+        return image
+    return np.repeat(np.repeat(image, k, axis=0), k, axis=1)[: shape[0], : shape[1]]
+
+
+def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None) -> Hierarchy:
+    """Oriented watershed + UCM hierarchy of a boundary map (Arbeláez et al. 2011).
+
+    Parameters
+    ----------
+    boundary : BoundaryMap
+    config : SceneCutConfig, optional
+        ``hierarchy_max_pixels`` bounds the size of the grid the watershed runs on (the map is
+        max-pooled by an integer factor); ``boundary_quantization`` sets the number of levels the
+        map is quantised to first.
+
+    Returns
+    -------
+    Hierarchy
+
+    References
+    ----------
+    P. Arbeláez, M. Maire, C. Fowlkes, J. Malik, "Contour Detection and Hierarchical Image
+    Segmentation", IEEE TPAMI 33(5), 2011.
+    """
+    config = config or SceneCutConfig()
+    shape = boundary.shape
+    k = reduction_factor(shape, config.hierarchy_max_pixels)
+    strength, orientation = _reduce_max(boundary.strength, boundary.orientation, k)
+    q = config.boundary_quantization
+    strength = (np.floor(strength * q) / q).astype(np.float32)
+    small_shape = strength.shape
+    graph = hg.get_4_adjacency_graph(small_shape)
+    edge_weights = hg.weight_graph(graph, strength, hg.WeightFunction.mean)
+    if small_shape[0] * small_shape[1] > 1:
+        edge_orientations = hg.weight_graph(graph, orientation, hg.WeightFunction.source)
+        tree, altitudes = hg.mean_pb_hierarchy(graph, edge_weights, small_shape, edge_orientations)
+        tree, altitudes = hg.canonize_hierarchy(tree, altitudes)
+        leaf_graph = hg.CptHierarchy.get_leaf_graph(tree)
+        reduced = np.asarray(hg.CptRegionAdjacencyGraph.get_vertex_map(leaf_graph), dtype=np.int32).reshape(small_shape)
+    else:
+        # A single pixel: one leaf, which is also the root.
+        tree, altitudes = hg.Tree(np.zeros(1, dtype=np.int64)), np.zeros(1)
+        leaf_graph = hg.UndirectedGraph(1)
+        reduced = np.zeros(small_shape, dtype=np.int32)
+    altitudes = np.clip(np.asarray(altitudes, dtype=np.float64), 0.0, 1.0)
+    leaf_labels = np.ascontiguousarray(_upsample(reduced, k, shape), dtype=np.int32)
+    return Hierarchy(tree, altitudes, leaf_labels, k, reduced, leaf_graph)

@@ -1,0 +1,108 @@
+"""The SceneCut pipeline: Frame → BoundaryMap → Hierarchy → NodeScores → Cut → Segmentation."""
+
+from __future__ import annotations
+
+import time
+
+from .boundary import BoundaryDetector, GeometricBoundaryDetector
+from .config import SceneCutConfig
+from .energies import score_nodes
+from .frame import as_frame
+from .geometry import estimate_normals
+from .hierarchy import build_hierarchy
+from .segmentation import Segmentation, assemble_segmentation
+from .treecut import optimal_cut
+
+__all__ = ["SceneCut", "segment_pointcloud"]
+
+
+class SceneCut:
+    """Joint object and planar-surface segmentation of one RGB-D frame (Pham et al., ICRA 2018).
+
+    Reusable: build once, call on every frame.
+
+    Parameters
+    ----------
+    config : SceneCutConfig, optional
+    boundary_detector : callable, optional
+        ``detector(frame, normals) -> BoundaryMap``; defaults to :class:`GeometricBoundaryDetector`.
+
+    Examples
+    --------
+    >>> from scenecut3d import SceneCut
+    >>> from scenecut3d.datasets.synthetic import default_scene
+    >>> seg = SceneCut()(default_scene().frame())
+    >>> seg.labels.shape
+    (480, 640)
+    """
+
+    def __init__(self, config: SceneCutConfig | None = None, boundary_detector: BoundaryDetector | None = None):
+        if config is not None and not isinstance(config, SceneCutConfig):
+            raise TypeError(f"config must be a SceneCutConfig, got {type(config).__name__}")
+        self.config = config or SceneCutConfig()
+        self.boundary_detector = boundary_detector or GeometricBoundaryDetector()
+
+    def __call__(self, data, intrinsic=None, depth_scale: float | None = None) -> Segmentation:
+        """Segment a frame: an Open3D ``RGBDImage``, a ``(color, depth)`` pair or a :class:`Frame`."""
+        timings = {}
+        clock = time.perf_counter()
+
+        def lap(stage):
+            nonlocal clock
+            now = time.perf_counter()
+            timings[stage] = now - clock
+            clock = now
+
+        config = self.config
+        frame = as_frame(data, intrinsic, depth_scale)
+        lap("input")
+        normals, _ = estimate_normals(frame.xyz, max_depth_change_factor=config.max_depth_change_factor,
+                                      smoothing_size=config.normal_smoothing_size)
+        lap("normals")
+        boundary = self.boundary_detector(frame, normals)
+        lap("boundary")
+        hierarchy = build_hierarchy(boundary, config)
+        lap("hierarchy")
+        scores = score_nodes(frame, normals, hierarchy, config)
+        lap("scores")
+        cut = optimal_cut(hierarchy.tree, scores.node_score)
+        lap("treecut")
+        segmentation = assemble_segmentation(frame, normals, boundary, hierarchy, scores, cut, timings)
+        lap("result")
+        segmentation.timings.update(timings)
+        return segmentation
+
+
+def segment_pointcloud(rgbd, intrinsic=None, config: SceneCutConfig | None = None, *, depth_scale: float | None = None) -> Segmentation:
+    """Segment one RGB-D frame into object instances and planar surfaces.
+
+    Parameters
+    ----------
+    rgbd : open3d.geometry.RGBDImage, open3d.t.geometry.RGBDImage, (color, depth) or Frame
+        The frame. Arrays and paths are read as in :meth:`scenecut3d.Frame.from_arrays` and
+        :meth:`scenecut3d.Frame.from_files`.
+    intrinsic : open3d.camera.PinholeCameraIntrinsic, Intrinsics, dict or JSON path, optional
+        Defaults to Open3D's PrimeSense camera (640×480, fx = fy = 525, cx = 319.5, cy = 239.5).
+    config : SceneCutConfig, optional
+    depth_scale : float, optional
+        Raw depth units per metre for integer depth (default 1000).
+
+    Returns
+    -------
+    Segmentation
+
+    References
+    ----------
+    T. T. Pham, T.-T. Do, N. Sünderhauf, I. Reid, "SceneCut: Joint Geometric and Object
+    Segmentation for Indoor Scenes", ICRA 2018.
+
+    Examples
+    --------
+    >>> import scenecut3d
+    >>> from scenecut3d.datasets.synthetic import default_scene
+    >>> scene = default_scene()
+    >>> seg = scenecut3d.segment_pointcloud((scene.color, scene.depth), scene.intrinsics)
+    >>> len(seg.planes) > 0
+    True
+    """
+    return SceneCut(config)(rgbd, intrinsic, depth_scale)

@@ -1,0 +1,101 @@
+"""Fit the weights of the default boundary detector on the project's synthetic scenes.
+
+Class-balanced logistic regression of "this pixel touches an instance border" on the detector's
+cue features (``scenecut3d.boundary.geometric.cue_features``), on generated 640×480 scenes.
+Writes ``scenecut3d/boundary/geometric_weights.json`` and prints the fit on held-out scenes.
+
+    python tools/fit_boundary_weights.py                 # the committed weights
+    python tools/fit_boundary_weights.py --train 4 --test 2 --out /tmp/w.json   # a quick check
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize
+
+from scenecut3d.boundary.geometric import CUE_NAMES, boundary_cues, cue_features
+from scenecut3d.datasets.synthetic import generate_scene
+from scenecut3d.geometry import estimate_normals
+
+DEFAULT_OUT = Path(__file__).resolve().parents[1] / "scenecut3d" / "boundary" / "geometric_weights.json"
+
+
+def border_mask(instances: np.ndarray) -> np.ndarray:
+    """Pixels with a 4-neighbour of another ground-truth instance (both sides of every border), void excluded."""
+    mask = np.zeros(instances.shape, dtype=bool)
+    du = (instances[:, 1:] != instances[:, :-1]) & (instances[:, 1:] > 0) & (instances[:, :-1] > 0)
+    dv = (instances[1:, :] != instances[:-1, :]) & (instances[1:, :] > 0) & (instances[:-1, :] > 0)
+    mask[:, 1:] |= du
+    mask[:, :-1] |= du
+    mask[1:, :] |= dv
+    mask[:-1, :] |= dv
+    return mask
+
+
+def scene_samples(seed: int, rng: np.random.Generator, negatives_per_positive: int = 3):
+    scene = generate_scene(seed)
+    frame = scene.frame()
+    normals, _ = estimate_normals(frame)
+    features = cue_features(boundary_cues(frame, normals)).reshape(-1, len(CUE_NAMES))
+    target = border_mask(scene.instances).ravel()
+    known = (scene.instances > 0).ravel()
+    positive = np.flatnonzero(target)
+    negative = np.flatnonzero(~target & known)
+    negative = rng.choice(negative, size=min(len(negative), negatives_per_positive * len(positive)), replace=False)
+    index = np.concatenate([positive, negative])
+    return features[index], target[index]
+
+
+def fit(x: np.ndarray, y: np.ndarray, l2: float = 1e-3):
+    weight = np.where(y, 0.5 / y.sum(), 0.5 / (~y).sum())
+
+    def loss(params):
+        w, b = params[:-1], params[-1]
+        z = x @ w + b
+        # Balanced binary cross-entropy, log(1 + e^z) computed stably.
+        value = (weight * (np.logaddexp(0, z) - y * z)).sum() + l2 * (w @ w)
+        p = 1 / (1 + np.exp(-z))
+        grad_z = weight * (p - y)
+        return value, np.append(x.T @ grad_z + 2 * l2 * w, grad_z.sum())
+
+    result = minimize(loss, np.zeros(x.shape[1] + 1), jac=True, method="L-BFGS-B")
+    return result.x[:-1], result.x[-1]
+
+
+def balanced_accuracy(x, y, w, b):
+    predicted = x @ w + b > 0
+    return 0.5 * (predicted[y].mean() + (~predicted[~y]).mean())
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--train", type=int, default=24, help="training scenes (seeds 1000..)")
+    parser.add_argument("--test", type=int, default=8, help="held-out scenes (seeds 5000..)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    args = parser.parse_args(argv)
+    rng = np.random.default_rng(0)
+    train = [scene_samples(1000 + i, rng) for i in range(args.train)]
+    test = [scene_samples(5000 + i, rng) for i in range(args.test)]
+    x, y = np.concatenate([t[0] for t in train]), np.concatenate([t[1] for t in train])
+    w, b = fit(x, y)
+    xt, yt = np.concatenate([t[0] for t in test]), np.concatenate([t[1] for t in test])
+    print(f"{len(y)} training pixels; balanced accuracy train {balanced_accuracy(x, y, w, b):.3f}, "
+          f"held-out {balanced_accuracy(xt, yt, w, b):.3f}")
+    for name, value in zip(CUE_NAMES, w):
+        print(f"  {name:10s} {value:+.3f}")
+    print(f"  {'bias':10s} {b:+.3f}")
+    args.out.write_text(json.dumps({
+        "features": list(CUE_NAMES), "weights": [round(float(v), 5) for v in w], "bias": round(float(b), 5),
+        "note": f"fitted by tools/fit_boundary_weights.py --train {args.train} --test {args.test} "
+                "(class-balanced logistic regression on synthetic scenes)",
+    }, indent=1) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
