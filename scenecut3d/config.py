@@ -48,7 +48,7 @@ class SceneCutConfig:
     max_plane_rms : float
         Plane candidates must fit their points with an RMS distance of at most
         ``max_plane_rms + 2 noise(z)`` metres, ``noise(z) = 0.0012 + 0.0019 (z - 0.4)²`` at the
-        region's RMS depth (the Kinect axial noise model, Nguyen et al. 2012). Ours: 0.01.
+        region's RMS depth (the Kinect axial noise model, Nguyen et al. 2012). Ours: 0.02.
     min_plane_normal_agreement : float
         Smallest mean ``n_x · n_p`` of a plane candidate's pixels. Ours: 0.6; far surfaces of
         depth sensors have noisy normals, and a candidate only has to be plausible: Eq. 8 decides.
@@ -64,8 +64,10 @@ class SceneCutConfig:
         Its largest seed curvature. Ours: 0.01 (PCL's default 0.001).
     max_plane_candidates : int
         Candidates kept after merging near-duplicates (largest first). Ours: 64.
-    duplicate_plane_angle, duplicate_plane_offset : float
-        Two candidates closer than this angle (degrees) and offset (metres) are one candidate.
+    duplicate_plane_angle : float
+        A proposal is dropped as a duplicate of a kept candidate whose normal is within this
+        angle (degrees) and which fits the proposal's own points to within σd of the proposal's
+        own fit (RMS). Ours: 10.
     min_object_pixels, max_object_pixels : int
         Regions with fewer or more pixels than these (at 640×480; scaled with the frame's size
         like ``min_plane_inliers``) get the objectness ``min_objectness``: the authors' released
@@ -73,14 +75,17 @@ class SceneCutConfig:
     min_objectness : float
         Lower clamp of f(R) in Eq. 7 before the logarithm, so that ``log f`` stays finite; the
         authors' code uses 0.001.
-    hierarchy_max_pixels : int
-        The watershed and UCM are built on the boundary map reduced by an integer factor until it
-        has at most this many pixels (76 800 = 320×240); region statistics stay at full resolution.
+    working_max_pixels : int
+        Normals, boundaries, the watershed/UCM and PCL's plane proposals run on the frame reduced
+        by the smallest integer factor that leaves at most this many pixels (76 800 = 320×240, so
+        640×480 runs at half and 1280×960 at quarter resolution); region statistics, plane fits
+        and the labels stay at full resolution. Cost then barely grows with the frame's size.
     boundary_quantization : int
         The boundary map is quantised to this many levels before the watershed, which merges the
         shallow minima that sensor noise creates into plateaus (fewer, better leaf regions).
     normal_smoothing_size, max_depth_change_factor : float
-        PCL integral-image normal estimation parameters (pixels; relative depth change).
+        PCL integral-image normal estimation parameters (pixels of the working resolution;
+        relative depth change).
     """
 
     sigma_d: float = 0.02
@@ -93,26 +98,24 @@ class SceneCutConfig:
     min_plane_area: float = 0.5
     color_spread: float = 2.0
     normal_spread: float = 2.0
-    max_plane_rms: float = 0.01
+    max_plane_rms: float = 0.02
     min_plane_normal_agreement: float = 0.6
     pcl_plane_candidates: bool = True
     pcl_plane_angle: float = 6.0
     pcl_plane_curvature: float = 0.01
     max_plane_candidates: int = 64
-    duplicate_plane_angle: float = 5.0
-    duplicate_plane_offset: float = 0.05
+    duplicate_plane_angle: float = 10.0
     min_object_pixels: int = 1000
     max_object_pixels: int = 150_000
     min_objectness: float = 1e-3
-    hierarchy_max_pixels: int = 76_800
+    working_max_pixels: int = 76_800
     boundary_quantization: int = 64
     normal_smoothing_size: float = 10.0
     max_depth_change_factor: float = 0.02
 
     def __post_init__(self):
         positive = ("pcl_plane_angle", "sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness",
-                    "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle",
-                    "duplicate_plane_offset")
+                    "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if field.type in (bool, "bool"):
@@ -125,13 +128,13 @@ class SceneCutConfig:
                 raise ValueError(f"SceneCutConfig.{field.name} must be positive, got {value}")
             if value < 0:
                 raise ValueError(f"SceneCutConfig.{field.name} must not be negative, got {value}")
-        for name in ("min_plane_inliers", "min_object_pixels", "max_object_pixels", "max_plane_candidates", "hierarchy_max_pixels", "boundary_quantization"):
+        for name in ("min_plane_inliers", "min_object_pixels", "max_object_pixels", "max_plane_candidates", "working_max_pixels", "boundary_quantization"):
             if not float(getattr(self, name)).is_integer():
                 raise TypeError(f"SceneCutConfig.{name} must be an integer, got {getattr(self, name)!r}")
         if not 0 <= self.min_plane_normal_agreement <= 1:
             raise ValueError("SceneCutConfig.min_plane_normal_agreement must lie in [0, 1]")
-        if self.hierarchy_max_pixels < 64:
-            raise ValueError("SceneCutConfig.hierarchy_max_pixels must be at least 64")
+        if self.working_max_pixels < 64:
+            raise ValueError("SceneCutConfig.working_max_pixels must be at least 64")
         if self.boundary_quantization < 2:
             raise ValueError("SceneCutConfig.boundary_quantization must be at least 2")
 

@@ -19,7 +19,7 @@ from .frame import Frame
 from .geometry import RegionMoments, detect_planes, region_moments
 from .hierarchy import Hierarchy
 
-__all__ = ["NodeScores", "score_nodes", "objectness", "plane_log_likelihood", "hsv_cone", "kinect_axial_noise"]
+__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone", "kinect_axial_noise"]
 
 
 def hsv_cone(rgb: np.ndarray) -> np.ndarray:
@@ -54,6 +54,23 @@ def _quadratic(second_moments: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     return second_moments.reshape(len(second_moments), 9) @ outer.T
 
 
+def _squared_distances(moments: RegionMoments, planes: np.ndarray) -> np.ndarray:
+    """``Σ (n·x + d)²`` over each region's points, for every plane → (R, P)."""
+    n, d = planes[:, :3], planes[:, 3]
+    count = moments.count.astype(np.float64)[:, None]
+    return np.maximum(_quadratic(moments.sum_xx, n) + 2 * d[None, :] * (moments.sum_x @ n.T) + count * d[None, :] ** 2, 0)
+
+
+def _depth_sigma2(moments: RegionMoments, config: SceneCutConfig) -> np.ndarray:
+    """σd² of every region: the configured σd², widened by the sensor's axial noise² at its RMS depth."""
+    sigma2 = np.full(len(moments.count), config.sigma_d**2)
+    if config.depth_noise:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms_z = np.sqrt(moments.sum_xx[:, 2, 2] / moments.count)
+        sigma2 = sigma2 + np.nan_to_num(kinect_axial_noise(rms_z)) ** 2
+    return sigma2
+
+
 def _bend(moments: RegionMoments, plane_normals: np.ndarray) -> np.ndarray:
     """``Σ (1 − n·n_x)²`` over each region's points with a normal, for every plane normal → (R, P)."""
     return moments.count_n.astype(np.float64)[:, None] - 2 * (moments.sum_n @ plane_normals.T) + _quadratic(moments.sum_nn, plane_normals)
@@ -72,18 +89,12 @@ def plane_log_likelihood(moments: RegionMoments, planes: np.ndarray, plane_color
     ``Σ‖c − c_p‖² = ΣΣc² − 2 c_p·Σc + N‖c_p‖²``, each divided by its σ² (Pham et al. 2018, Eq. 8);
     with ``config.depth_noise`` σd² of each region grows by the sensor's axial noise² at its RMS depth.
     """
-    n, d = planes[:, :3], planes[:, 3]
     count = moments.count.astype(np.float64)[:, None]
-    sigma_d2 = np.full(len(count), config.sigma_d**2)
-    if config.depth_noise:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rms_z = np.sqrt(moments.sum_xx[:, 2, 2] / moments.count)
-        sigma_d2 = sigma_d2 + np.nan_to_num(kinect_axial_noise(rms_z)) ** 2
-    distance = _quadratic(moments.sum_xx, n) + 2 * d[None, :] * (moments.sum_x @ n.T) + count * d[None, :] ** 2
-    bend = _bend(moments, n)
+    distance = _squared_distances(moments, planes)
+    bend = _bend(moments, planes[:, :3])
     color = moments.sum_cc.sum(axis=1)[:, None] - 2 * (moments.sum_c @ plane_colors.T) + count * (plane_colors**2).sum(axis=1)[None, :]
     return -(
-        np.maximum(distance, 0) / sigma_d2[:, None]
+        distance / _depth_sigma2(moments, config)[:, None]
         + np.maximum(bend, 0) / normal_sigmas[None, :] ** 2
         + np.maximum(color, 0) / color_sigmas[None, :] ** 2
     )
@@ -182,16 +193,55 @@ class _PlanePool:
     source_node: np.ndarray  # the proposing node, −1 for PCL's multi-plane segmentation
 
 
-def _pcl_proposals(frame: Frame, normals: np.ndarray, colors: np.ndarray, config: SceneCutConfig) -> _PlanePool:
-    labels, planes = detect_planes(
+def propose_planes(frame: Frame, normals: np.ndarray, config: SceneCutConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Plane proposals of PCL's organized multi-plane segmentation, with the config's thresholds.
+
+    Returns ``(labels, planes)`` as :func:`scenecut3d.geometry.detect_planes`.
+    """
+    config = config or SceneCutConfig()
+    return detect_planes(
         frame, normals, min_inliers=config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]),
         angular_threshold_deg=config.pcl_plane_angle, distance_threshold=config.sigma_d,
         max_curvature=config.pcl_plane_curvature)
-    own = region_moments(frame.xyz, normals, colors, labels - 1, len(planes))
+
+
+def _redundant(own: RegionMoments, planes: np.ndarray, config: SceneCutConfig) -> np.ndarray:
+    """(P, P) bool: plane k explains the points plane i was fitted on nearly as well as plane i does.
+
+    True when the normals differ by at most ``duplicate_plane_angle`` and the RMS distance of i's
+    points to k exceeds their RMS distance to i by at most σd (widened by the sensor noise).
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.sqrt(_squared_distances(own, planes) / own.count[:, None])
+    slack = np.sqrt(_depth_sigma2(own, config))
+    aligned = planes[:, :3] @ planes[:, :3].T >= np.cos(np.deg2rad(config.duplicate_plane_angle))
+    return aligned & (rms <= np.diagonal(rms)[:, None] + slack[:, None])
+
+
+def _merge_coplanar(own: RegionMoments, planes: np.ndarray, config: SceneCutConfig) -> np.ndarray:
+    """Group index of every plane: a plane redundant with an earlier group's first plane joins that group."""
+    redundant = _redundant(own, planes, config)
+    group = np.arange(len(planes))
+    for i in range(len(planes)):
+        earlier = np.flatnonzero(redundant[i, :i] & (group[:i] == np.arange(i)))
+        if len(earlier):
+            group[i] = earlier[0]
+    return np.unique(group, return_inverse=True)[1]
+
+
+def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels: np.ndarray, planes: np.ndarray,
+                   config: SceneCutConfig) -> _PlanePool:
+    """Pool of PCL's planes, coplanar ones (a table top split by the objects on it) merged and refitted."""
+    group = _merge_coplanar(region_moments(frame.xyz, normals, colors, labels - 1, len(planes)), planes, config)
+    n_groups = int(group.max()) + 1 if len(group) else 0
+    labels = np.where(labels > 0, np.append(0, group + 1)[labels], 0)
+    own = region_moments(frame.xyz, normals, colors, labels - 1, n_groups)
+    plane_normals, offsets, _ = own.fit_planes()
+    planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
     z = frame.depth.ravel()
-    on_plane = labels.ravel() > 0
+    on_plane = (labels.ravel() > 0) & np.isfinite(z)
     z3 = np.bincount(labels.ravel()[on_plane] - 1, weights=z[on_plane].astype(np.float64) ** 3, minlength=len(planes))
-    return _PlanePool(planes, own, z3, np.full(len(planes), -1))
+    return _PlanePool(planes, own, z3, np.full(n_groups, -1))
 
 
 def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -> np.ndarray:
@@ -215,22 +265,22 @@ def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -
     proposals = np.flatnonzero(ok)
     # PCL's planes first (robust fits), then the nodes', each group largest first.
     proposals = proposals[np.lexsort((-count[proposals], pool.source_node[proposals] >= 0))]
-    cos_limit = np.cos(np.deg2rad(config.duplicate_plane_angle))
+    redundant = _redundant(own.take(proposals), planes[proposals], config)
     kept: list[int] = []
-    for i in proposals:
-        if any(n[k] @ n[i] >= cos_limit and abs(d[k] - d[i]) <= config.duplicate_plane_offset for k in kept):
-            continue
-        kept.append(i)
-        if len(kept) == config.max_plane_candidates:
-            break
-    return np.asarray(kept, dtype=np.int64)
+    for i in range(len(proposals)):
+        if not redundant[i, kept].any():
+            kept.append(i)
+            if len(kept) == config.max_plane_candidates:
+                break
+    return proposals[np.asarray(kept, dtype=np.int64)]
 
 
 def _concat_moments(parts: list[RegionMoments]) -> RegionMoments:
     return _moments_from_matrix(np.concatenate([_moment_matrix(m) for m in parts], axis=0))
 
 
-def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config: SceneCutConfig | None = None) -> NodeScores:
+def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config: SceneCutConfig | None = None,
+                proposals: tuple[np.ndarray, np.ndarray] | None = None) -> NodeScores:
     """Compute every node's object and plane scores (Eq. 2, 5, 7, 8).
 
     Parameters
@@ -240,6 +290,9 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
         Unit normals toward the camera, NaN where undefined.
     hierarchy : Hierarchy
     config : SceneCutConfig, optional
+    proposals : ((H, W) int32, (P, 4)), optional
+        Extra plane proposals, e.g. :func:`propose_planes`: labels (0 none, i + 1 for the inliers
+        of plane i) at the frame's resolution and plane equations. Tree nodes always propose too.
 
     Returns
     -------
@@ -270,8 +323,8 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     plane_normals, offsets, rms = moments.fit_planes()
     node_planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
     pool = _PlanePool(node_planes, moments, sum_z3, np.arange(len(node_planes)))
-    if config.pcl_plane_candidates:
-        pcl = _pcl_proposals(frame, normals, colors, config)
+    if proposals is not None:
+        pcl = _proposal_pool(frame, normals, colors, *proposals, config)
         pool = _PlanePool(np.concatenate([pcl.planes, node_planes]), _concat_moments([pcl.own, moments]),
                           np.concatenate([pcl.own_z3, sum_z3]), np.concatenate([pcl.source_node, pool.source_node]))
     chosen = _select_candidates(pool, config, frame)

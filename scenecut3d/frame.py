@@ -294,6 +294,22 @@ class Frame:
         intrinsics = _intrinsics_from_any(intrinsic) if intrinsic is not None else None
         return cls.from_arrays(color, depth, intrinsics, depth_scale)
 
+    def reduced(self, factor: int) -> "Frame":
+        """The frame at 1/``factor`` resolution: every ``factor``-th point (depth is never averaged
+        across discontinuities), the colour averaged over each ``factor``×``factor`` block, and
+        intrinsics scaled so that reduced pixel (u, v) is full pixel (factor·u, factor·v)."""
+        import cv2
+
+        if factor == 1:
+            return self
+        h, w = self.shape
+        hh, ww = -(-h // factor), -(-w // factor)
+        padded = np.pad(self.color, ((0, hh * factor - h), (0, ww * factor - w), (0, 0)), mode="edge")
+        color = cv2.resize(padded, (ww, hh), interpolation=cv2.INTER_AREA)
+        k = self.intrinsics
+        intrinsics = Intrinsics(ww, hh, k.fx / factor, k.fy / factor, k.cx / factor, k.cy / factor)
+        return Frame(np.ascontiguousarray(self.xyz[::factor, ::factor]), color, intrinsics)
+
     def to_open3d_point_cloud(self, mask: np.ndarray | None = None):
         """The valid points (optionally only where ``mask``) as an ``open3d.geometry.PointCloud``, in row-major pixel order."""
         import open3d as o3d

@@ -61,7 +61,7 @@ class Hierarchy:
         vertex_labels = self._reduced_labels
         ucm = np.zeros(vertex_labels.shape, dtype=np.float32)
         if self.n_leaves == 1:
-            return _upsample(ucm, self.factor, self.leaf_labels.shape)
+            return upsample(ucm, self.factor, self.leaf_labels.shape)
         # The saliency on the region graph is the UCM level of each pair of adjacent leaves.
         rag_weights = hg.saliency(self.tree, self.altitudes, self._leaf_graph, handle_rag=False)
         lut = _rag_weight_lookup(self._leaf_graph, rag_weights)
@@ -71,7 +71,7 @@ class Hierarchy:
         vertical = lut(up, down)
         np.maximum(ucm[:, 1:], horizontal, out=ucm[:, 1:])
         np.maximum(ucm[1:, :], vertical, out=ucm[1:, :])
-        return _upsample(ucm, self.factor, self.leaf_labels.shape)
+        return upsample(ucm, self.factor, self.leaf_labels.shape)
 
     def horizontal_cut(self, level: float) -> np.ndarray:
         """(H, W) int32 labels of the flat segmentation at UCM ``level`` (regions merged below it), 1-based."""
@@ -110,35 +110,26 @@ def reduction_factor(shape: tuple[int, int], max_pixels: int) -> int:
     return k
 
 
-def _reduce_max(strength: np.ndarray, orientation: np.ndarray, k: int):
-    """k×k max-pooling of the strength (thin boundaries survive), with the orientation of each block's maximum."""
-    if k == 1:
-        return strength, orientation
-    h, w = strength.shape
-    hh, ww = math.ceil(h / k), math.ceil(w / k)
-    pad = ((0, hh * k - h), (0, ww * k - w))
-    s = np.pad(strength, pad, mode="edge").reshape(hh, k, ww, k).transpose(0, 2, 1, 3).reshape(hh, ww, k * k)
-    o = np.pad(orientation, pad, mode="edge").reshape(hh, k, ww, k).transpose(0, 2, 1, 3).reshape(hh, ww, k * k)
-    arg = s.argmax(axis=2)[:, :, None]
-    return np.take_along_axis(s, arg, 2)[:, :, 0], np.take_along_axis(o, arg, 2)[:, :, 0]
-
-
-def _upsample(image: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndarray:
+def upsample(image: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndarray:
+    """Nearest-neighbour k-fold enlargement of an image reduced by :func:`reduction_factor`, cropped to ``shape``."""
     if k == 1:
         return image
     return np.repeat(np.repeat(image, k, axis=0), k, axis=1)[: shape[0], : shape[1]]
 
 
-def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None) -> Hierarchy:
+def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None, factor: int = 1,
+                    shape: tuple[int, int] | None = None) -> Hierarchy:
     """Oriented watershed + UCM hierarchy of a boundary map (Arbeláez et al. 2011).
 
     Parameters
     ----------
     boundary : BoundaryMap
     config : SceneCutConfig, optional
-        ``hierarchy_max_pixels`` bounds the size of the grid the watershed runs on (the map is
-        max-pooled by an integer factor); ``boundary_quantization`` sets the number of levels the
-        map is quantised to first.
+        ``boundary_quantization`` sets the number of levels the map is quantised to first.
+    factor : int, optional
+        The boundary map is the frame reduced by this factor: leaf labels are enlarged by it.
+    shape : (int, int), optional
+        The frame's (H, W); defaults to the boundary map's shape times ``factor``.
 
     Returns
     -------
@@ -150,12 +141,14 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None)
     Segmentation", IEEE TPAMI 33(5), 2011.
     """
     config = config or SceneCutConfig()
-    shape = boundary.shape
-    k = reduction_factor(shape, config.hierarchy_max_pixels)
-    strength, orientation = _reduce_max(boundary.strength, boundary.orientation, k)
+    k = int(factor)
+    small_shape = boundary.shape
+    shape = shape or (small_shape[0] * k, small_shape[1] * k)
+    if (math.ceil(shape[0] / k), math.ceil(shape[1] / k)) != small_shape:
+        raise ValueError(f"a {small_shape} boundary map is not the {shape} frame reduced {k} times")
     q = config.boundary_quantization
-    strength = (np.floor(strength * q) / q).astype(np.float32)
-    small_shape = strength.shape
+    strength = (np.floor(boundary.strength * q) / q).astype(np.float32)
+    orientation = boundary.orientation
     graph = hg.get_4_adjacency_graph(small_shape)
     edge_weights = hg.weight_graph(graph, strength, hg.WeightFunction.mean)
     if small_shape[0] * small_shape[1] > 1:
@@ -170,5 +163,5 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None)
         leaf_graph = hg.UndirectedGraph(1)
         reduced = np.zeros(small_shape, dtype=np.int32)
     altitudes = np.clip(np.asarray(altitudes, dtype=np.float64), 0.0, 1.0)
-    leaf_labels = np.ascontiguousarray(_upsample(reduced, k, shape), dtype=np.int32)
+    leaf_labels = np.ascontiguousarray(upsample(reduced, k, shape), dtype=np.int32)
     return Hierarchy(tree, altitudes, leaf_labels, k, reduced, leaf_graph)

@@ -1,4 +1,8 @@
-"""The SceneCut pipeline: Frame → BoundaryMap → Hierarchy → NodeScores → Cut → Segmentation."""
+"""The SceneCut pipeline: Frame → BoundaryMap → Hierarchy → NodeScores → Cut → Segmentation.
+
+Normals, boundaries, the hierarchy and PCL's plane proposals run on the frame reduced to at most
+``config.working_max_pixels`` pixels; moments, plane fits and labels use every pixel.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,10 @@ import time
 
 from .boundary import BoundaryDetector, GeometricBoundaryDetector
 from .config import SceneCutConfig
-from .energies import score_nodes
+from .energies import propose_planes, score_nodes
 from .frame import as_frame
 from .geometry import estimate_normals
-from .hierarchy import build_hierarchy
+from .hierarchy import build_hierarchy, reduction_factor, upsample
 from .segmentation import Segmentation, assemble_segmentation
 from .treecut import optimal_cut
 
@@ -55,15 +59,23 @@ class SceneCut:
 
         config = self.config
         frame = as_frame(data, intrinsic, depth_scale)
+        factor = reduction_factor(frame.shape, config.working_max_pixels)
+        work = frame.reduced(factor)
         lap("input")
-        normals, _ = estimate_normals(frame.xyz, max_depth_change_factor=config.max_depth_change_factor,
-                                      smoothing_size=config.normal_smoothing_size)
+        work_normals, _ = estimate_normals(work.xyz, max_depth_change_factor=config.max_depth_change_factor,
+                                           smoothing_size=config.normal_smoothing_size)
+        normals = upsample(work_normals, factor, frame.shape)
         lap("normals")
-        boundary = self.boundary_detector(frame, normals)
+        boundary = self.boundary_detector(work, work_normals)
         lap("boundary")
-        hierarchy = build_hierarchy(boundary, config)
+        hierarchy = build_hierarchy(boundary, config, factor, frame.shape)
         lap("hierarchy")
-        scores = score_nodes(frame, normals, hierarchy, config)
+        proposals = None
+        if config.pcl_plane_candidates:
+            labels, planes = propose_planes(work, work_normals, config)
+            proposals = (upsample(labels, factor, frame.shape), planes)
+        lap("planes")
+        scores = score_nodes(frame, normals, hierarchy, config, proposals)
         lap("scores")
         cut = optimal_cut(hierarchy.tree, scores.node_score)
         lap("treecut")

@@ -1,7 +1,8 @@
 """Fit the weights of the default boundary detector on the project's synthetic scenes.
 
 Class-balanced logistic regression of "this pixel touches an instance border" on the detector's
-cue features (``scenecut3d.boundary.geometric.cue_features``), on generated 640×480 scenes.
+cue features (``scenecut3d.boundary.geometric.cue_features``), on generated 640×480 scenes at
+the pipeline's working resolution (``SceneCutConfig.working_max_pixels``).
 Writes ``scenecut3d/boundary/geometric_weights.json`` and prints the fit on held-out scenes.
 
     python tools/fit_boundary_weights.py                 # the committed weights
@@ -18,9 +19,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
+from scenecut3d import SceneCutConfig
 from scenecut3d.boundary.geometric import CUE_NAMES, boundary_cues, cue_features
 from scenecut3d.datasets.synthetic import generate_scene
 from scenecut3d.geometry import estimate_normals
+from scenecut3d.hierarchy import reduction_factor
 
 DEFAULT_OUT = Path(__file__).resolve().parents[1] / "scenecut3d" / "boundary" / "geometric_weights.json"
 
@@ -38,12 +41,18 @@ def border_mask(instances: np.ndarray) -> np.ndarray:
 
 
 def scene_samples(seed: int, rng: np.random.Generator, negatives_per_positive: int = 3):
+    """Cue features and border targets of one scene, at the pipeline's working resolution."""
     scene = generate_scene(seed)
     frame = scene.frame()
-    normals, _ = estimate_normals(frame)
-    features = cue_features(boundary_cues(frame, normals)).reshape(-1, len(CUE_NAMES))
-    target = border_mask(scene.instances).ravel()
-    known = (scene.instances > 0).ravel()
+    config = SceneCutConfig()
+    factor = reduction_factor(frame.shape, config.working_max_pixels)
+    work = frame.reduced(factor)
+    normals, _ = estimate_normals(work, max_depth_change_factor=config.max_depth_change_factor,
+                                  smoothing_size=config.normal_smoothing_size)
+    features = cue_features(boundary_cues(work, normals)).reshape(-1, len(CUE_NAMES))
+    instances = scene.instances[::factor, ::factor]
+    target = border_mask(instances).ravel()
+    known = (instances > 0).ravel()
     positive = np.flatnonzero(target)
     negative = np.flatnonzero(~target & known)
     negative = rng.choice(negative, size=min(len(negative), negatives_per_positive * len(positive)), replace=False)
