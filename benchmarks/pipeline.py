@@ -217,6 +217,15 @@ def peak_mb() -> float:
     return kib / 2**20 if sys.platform == "darwin" else kib / 2**10
 
 
+def high_water_mb() -> float | None:
+    """Peak RSS of this address space from /proc (VmHWM), a cross-check of ru_maxrss; None off Linux."""
+    try:
+        with open("/proc/self/status") as f:
+            return next(int(line.split()[1]) / 2**10 for line in f if line.startswith("VmHWM:"))
+    except (OSError, StopIteration):
+        return None
+
+
 def size_worker(path: str, runs: int) -> None:
     """Subprocess body: time the pipeline (and the baseline) on one frame, report peak memory as JSON."""
     from scenecut3d import SceneCut
@@ -238,10 +247,11 @@ def size_worker(path: str, runs: int) -> None:
     base_mb = resident_mb()
     pipeline(frame)  # warm-up
     totals = [timed(pipeline, frame)[1] for _ in range(runs)]
-    peak = peak_mb()  # before the baseline runs, so only the pipeline counts
+    peak, hwm = peak_mb(), high_water_mb()  # before the baseline runs, so only the pipeline counts
     pcl_connected_components(frame)  # warm-up
     pcl = [timed(pcl_connected_components, frame)[1] for _ in range(runs)]
-    print(json.dumps({"totals_s": totals, "pcl_s": pcl, "rss_before_mb": base_mb, "peak_mb": peak}))
+    print(json.dumps({"totals_s": totals, "pcl_s": pcl, "rss_before_mb": base_mb, "peak_mb": peak,
+                      "vm_hwm_mb": hwm}))
 
 
 def measure_size(width: int, height: int, runs: int, workdir: Path) -> dict:
@@ -253,6 +263,11 @@ def measure_size(width: int, height: int, runs: int, workdir: Path) -> dict:
     path = workdir / f"frame_{width}x{height}.npz"
     np.savez(path, color=scene.color, depth=scene.depth, focal_centre=[i.fx, i.fy, i.cx, i.cy])
     cmd = [sys.executable, str(Path(__file__).resolve()), "--size-worker", str(path), "--size-runs", str(runs)]
+    # A process started straight from this one inherits this process's peak RSS in its ru_maxrss (Linux
+    # records the old address space's high-water mark at exec, and the fork/vfork copied ours); started
+    # as a background job of a small shell it gets a clean count.
+    if os.name == "posix" and os.path.exists("/bin/sh"):
+        cmd = ["/bin/sh", "-c", '"$@" & wait $!', "sh", *cmd]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
     if proc.returncode != 0:
         print(f"  {width}x{height}: worker failed:\n{proc.stderr.strip()[-2000:]}")

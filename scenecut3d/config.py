@@ -39,8 +39,9 @@ class SceneCutConfig:
         Smallest plane candidate, in m² (area on the plane, from the pixels' footprints). Paper: 0.5.
     color_spread : float
         The colour scale of each plane is ``max(σc, color_spread · s_p)``, ``s_p`` the standard
-        deviation of the plane's colour, so textured surfaces (wood, carpet) are not shattered;
-        the authors' released code uses 2. Set 0 for the paper's fixed σc.
+        deviation of the plane's colour, so textured surfaces (wood, carpet) are not shattered.
+        Ours: 1 (the authors' released code uses 2, which lets a plane proposal that includes a
+        coplanar picture absorb it). Set 0 for the paper's fixed σc.
     normal_spread : float
         Likewise for σn: ``max(σn, normal_spread · s_p)`` with ``s_p`` the RMS of ``1 - n_x · n_p``
         over the plane's own pixels, since normals of far surfaces are noisy (depth quantisation
@@ -96,7 +97,7 @@ class SceneCutConfig:
     sigma_l: float = 0.2
     min_plane_inliers: int = 5000
     min_plane_area: float = 0.5
-    color_spread: float = 2.0
+    color_spread: float = 1.0
     normal_spread: float = 2.0
     max_plane_rms: float = 0.02
     min_plane_normal_agreement: float = 0.6

@@ -24,7 +24,9 @@ __all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_l
 
 def hsv_cone(rgb: np.ndarray) -> np.ndarray:
     """(…, 3) uint8 RGB → (…, 3) float32 HSV cone coordinates ``(s cos 2πh, s sin 2πh, v)``, so hue wraps around."""
-    hsv = cv2.cvtColor(np.ascontiguousarray(rgb, dtype=np.float32) * np.float32(1 / 255), cv2.COLOR_RGB2HSV)
+    rgb = np.asarray(rgb)
+    flat = np.ascontiguousarray(rgb.reshape(-1, 1, 3), dtype=np.float32) * np.float32(1 / 255)
+    hsv = cv2.cvtColor(flat, cv2.COLOR_RGB2HSV).reshape(rgb.shape)
     hue = np.deg2rad(hsv[..., 0])
     return np.stack([hsv[..., 1] * np.cos(hue), hsv[..., 1] * np.sin(hue), hsv[..., 2]], axis=-1).astype(np.float32)
 

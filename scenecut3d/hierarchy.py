@@ -151,14 +151,17 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
     orientation = boundary.orientation
     graph = hg.get_4_adjacency_graph(small_shape)
     edge_weights = hg.weight_graph(graph, strength, hg.WeightFunction.mean)
+    tree = None
     if small_shape[0] * small_shape[1] > 1:
         edge_orientations = hg.weight_graph(graph, orientation, hg.WeightFunction.source)
         tree, altitudes = hg.mean_pb_hierarchy(graph, edge_weights, small_shape, edge_orientations)
+    if tree is not None and tree.num_leaves() > 1:
         tree, altitudes = hg.canonize_hierarchy(tree, altitudes)
         leaf_graph = hg.CptHierarchy.get_leaf_graph(tree)
         reduced = np.asarray(hg.CptRegionAdjacencyGraph.get_vertex_map(leaf_graph), dtype=np.int32).reshape(small_shape)
     else:
-        # A single pixel: one leaf, which is also the root.
+        # One region (a single pixel, or a map without any boundary; higra's canonize_hierarchy
+        # crashes on a one-node tree): one leaf, which is also the root.
         tree, altitudes = hg.Tree(np.zeros(1, dtype=np.int64)), np.zeros(1)
         leaf_graph = hg.UndirectedGraph(1)
         reduced = np.zeros(small_shape, dtype=np.int32)

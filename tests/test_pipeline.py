@@ -1,0 +1,179 @@
+"""End-to-end behaviour of the SceneCut pipeline on generated scenes with exact ground truth."""
+
+import numpy as np
+import open3d as o3d
+import pytest
+from scipy import ndimage as ndi
+
+import scenecut3d
+from scenecut3d import SceneCut, SceneCutConfig
+from scenecut3d.baselines import pcl_connected_components
+from scenecut3d.datasets.synthetic import generate_scene
+from scenecut3d.evaluation import swapped_segmentation_covering
+
+SEEDS = (0, 1, 2, 3)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    cut = SceneCut()
+    out = []
+    for seed in SEEDS:
+        scene = generate_scene(seed)
+        out.append((scene, cut(scene.frame())))
+    return out
+
+
+def instance_ids(scene, prefix):
+    return [i for i, name in scene.names.items() if name.startswith(prefix)]
+
+
+def dominant_segment(seg, mask):
+    ids, counts = np.unique(seg.labels[mask], return_counts=True)
+    return int(ids[np.argmax(counts)]), counts.max() / mask.sum()
+
+
+def angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(abs(np.dot(a, b)), -1, 1)))
+
+
+def test_labels_cover_the_frame_and_segments_agree_with_them(runs):
+    for scene, seg in runs:
+        h, w = scene.depth.shape
+        assert seg.labels.shape == (h, w) and seg.labels.dtype == np.int32
+        assert (seg.labels > 0).all()  # every pixel of a synthetic room can be assigned
+        assert [s.id for s in seg.segments] == list(range(1, len(seg.segments) + 1))
+        kinds = [s.kind for s in seg.segments]
+        assert kinds == sorted(kinds, key=lambda k: k != "plane")  # planes first
+        assert sum(s.pixel_count for s in seg.segments) == h * w
+        valid = seg.frame.valid.ravel()
+        for s in seg.segments:
+            assert s.pixel_count == (seg.labels == s.id).sum()
+            assert (seg.labels.ravel()[s.indices] == s.id).all() and valid[s.indices].all()
+            assert s.point_count == (valid & (seg.labels.ravel() == s.id)).sum()
+            if s.kind == "plane":
+                assert np.linalg.norm(s.plane[:3]) == pytest.approx(1.0) and s.plane[3] > 0 and s.area > 0
+            else:
+                assert s.plane is None and s.area is None
+
+
+def test_fragmented_floor_is_one_plane_segment(runs):
+    """Pieces of the floor separated by furniture take one candidate plane and merge (Eq. 5)."""
+    good = fragmented = 0
+    for scene, seg in runs:
+        (floor,) = instance_ids(scene, "floor")
+        mask = scene.instances == floor
+        pieces, _ = ndi.label(mask)
+        large = np.flatnonzero(np.bincount(pieces.ravel())[1:] > 1500) + 1
+        segment_id, share = dominant_segment(seg, mask)
+        segment = seg[segment_id]
+        truth = scene.planes[floor]
+        merged = sum(dominant_segment(seg, pieces == p)[0] == segment_id for p in large)
+        fragmented += merged >= 2
+        good += (segment.kind == "plane" and share > 0.6 and (merged >= 2 or len(large) < 2)
+                 and angle_deg(segment.plane[:3], truth[:3]) < 3 and abs(segment.plane[3] - truth[3]) < 0.05)
+    # Hard cast shadows and strong floor textures can still split a piece off as an object.
+    assert good >= len(runs) - 1
+    assert fragmented >= 1
+
+
+def test_pictures_on_walls_are_not_absorbed_by_the_wall(runs):
+    """The colour term keeps a flat picture out of its wall's plane (it may split into parts)."""
+    kept_out, whole, total = 0, 0, 0
+    for scene, seg in runs:
+        for picture in instance_ids(scene, "picture"):
+            mask = scene.instances == picture
+            if mask.sum() < 3000:
+                continue
+            total += 1
+            ring = ndi.binary_dilation(mask, iterations=6) & ~mask
+            wall = np.bincount(scene.instances[ring]).argmax()
+            wall_segment = dominant_segment(seg, scene.instances == wall)[0]
+            kept_out += (seg.labels[mask] == wall_segment).mean() < 0.3
+            segment_id, share = dominant_segment(seg, mask)
+            whole += share > 0.7 and (scene.instances[seg.labels == segment_id] == picture).mean() > 0.7
+    assert total >= 4
+    assert kept_out >= 0.75 * total
+    assert whole >= 1
+
+
+def test_touching_boxes_are_split(runs):
+    checked = 0
+    for scene, seg in runs:
+        boxes = instance_ids(scene, "box")
+        xyz = scene.frame().xyz
+        for i, a in enumerate(boxes):
+            for b in boxes[i + 1:]:
+                ma, mb = scene.instances == a, scene.instances == b
+                if min(ma.sum(), mb.sum()) < 1500:
+                    continue
+                contact = ndi.binary_dilation(ma, iterations=2) & mb
+                if not contact.any():
+                    continue
+                near = ndi.binary_dilation(contact, iterations=2) & ma
+                gap = np.nanmin(np.linalg.norm(xyz[near][:, None] - xyz[contact][None], axis=2))
+                if gap > 0.02:
+                    continue
+                assert dominant_segment(seg, ma)[0] != dominant_segment(seg, mb)[0]
+                checked += 1
+    assert checked >= 2
+
+
+def test_more_accurate_than_pcl_connected_components(runs):
+    ours = [swapped_segmentation_covering(seg.labels, scene.instances) for scene, seg in runs]
+    pcl = [swapped_segmentation_covering(pcl_connected_components(seg.frame), scene.instances) for scene, seg in runs]
+    assert np.mean(ours) > 0.75
+    assert np.mean(ours) > np.mean(pcl) + 0.15
+    assert min(ours) > 0.6
+
+
+def test_segment_pointcloud_from_open3d_rgbd():
+    scene = generate_scene(5, 320, 240)
+    depth_mm = np.round(scene.depth * 1000).astype(np.uint16)
+    rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
+        o3d.geometry.Image(scene.color), o3d.geometry.Image(depth_mm), depth_scale=1000.0, depth_trunc=1e6,
+        convert_rgb_to_intensity=False)
+    seg = scenecut3d.segment_pointcloud(rgbd, scene.intrinsics.to_open3d())
+    assert seg.labels.shape == (240, 320)
+    assert swapped_segmentation_covering(seg.labels, scene.instances) > 0.6
+    assert set(seg.timings) >= {"normals", "boundary", "hierarchy", "scores", "treecut"}
+
+
+def test_one_plane_frame_is_one_plane_segment():
+    h, w = 240, 320
+    intr = scenecut3d.Intrinsics(w, h, 260.0, 260.0, (w - 1) / 2, (h - 1) / 2)
+    u, v = np.meshgrid(np.arange(w), np.arange(h))
+    n = np.array([0.0, -0.5, -1.0]) / np.linalg.norm([0.0, -0.5, -1.0])
+    depth = -2.0 / (((u - intr.cx) / intr.fx) * n[0] + ((v - intr.cy) / intr.fy) * n[1] + n[2])
+    color = np.full((h, w, 3), 150, dtype=np.uint8)
+    seg = scenecut3d.segment_pointcloud((color, depth.astype(np.float32)), intr)
+    assert len(seg.planes) == 1 and len(seg.segments) == 1
+    assert angle_deg(seg.planes[0].plane[:3], n) < 1 and seg.planes[0].plane[3] == pytest.approx(2.0, abs=0.01)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 7), (5, 1), (3, 4)])
+def test_tiny_frames_give_a_valid_segmentation(shape):
+    h, w = shape
+    intr = scenecut3d.Intrinsics(w, h, 500.0, 500.0, (w - 1) / 2, (h - 1) / 2)
+    seg = scenecut3d.segment_pointcloud((np.zeros((h, w, 3), np.uint8), np.full((h, w), 1500, np.uint16)), intr)
+    assert seg.labels.shape == shape and (seg.labels > 0).all()
+    assert sum(s.pixel_count for s in seg.segments) == h * w
+
+
+def test_bad_input_and_config_are_named():
+    scene = generate_scene(0, 320, 240)
+    with pytest.raises(ValueError, match="no valid pixel"):
+        scenecut3d.segment_pointcloud((scene.color, np.zeros_like(scene.depth)), scene.intrinsics)
+    with pytest.raises(ValueError, match="colour is"):
+        scenecut3d.segment_pointcloud((scene.color[:, :-1], scene.depth), scene.intrinsics)
+    with pytest.raises(TypeError, match="SceneCutConfig"):
+        SceneCut(config={"sigma_d": 0.02})
+    with pytest.raises(ValueError, match="sigma_d"):
+        SceneCutConfig(sigma_d=-1)
+
+
+def test_reusable_and_deterministic():
+    frame = generate_scene(4, 320, 240).frame()
+    cut = SceneCut()
+    first, second = cut(frame), cut(frame)
+    np.testing.assert_array_equal(first.labels, second.labels)
