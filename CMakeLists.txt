@@ -36,10 +36,4 @@ target_compile_definitions(_native PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(_native PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_link_libraries(_native PRIVATE ${PCL_LIBRARIES} Threads::Threads)
 
-# An in-source build (scikit-build-core's editable.mode=inplace builds in the source tree and
-# installs nothing) puts the module where `from scenecut3d import _native` finds it.
-if(CMAKE_BINARY_DIR STREQUAL CMAKE_SOURCE_DIR)
-  set_target_properties(_native PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CMAKE_SOURCE_DIR}/scenecut3d")
-endif()
-
 install(TARGETS _native LIBRARY DESTINATION scenecut3d)

@@ -69,6 +69,14 @@ class SceneCutConfig:
         A proposal is dropped as a duplicate of a kept candidate whose normal is within this
         angle (degrees) and which fits the proposal's own points to within σd of the proposal's
         own fit (RMS). Ours: 10.
+    objectness_scale : float
+        f(R) of Eq. 7 is multiplied by this, which sets the balance of Eq. 2 between objects and
+        planes: a region is a plane when its mean −log g is below −log(scale · f). With the
+        self-calibrated σ's above, a well-fitted plane costs about 1.5 per pixel, so 0.25
+        (−log 0.25 = 1.39) lets planes win where they fit. The authors' released code uses 0.5 (its
+        objectness peaks at 0.5); the paper 1. Measured on generated scenes and the development
+        frames (benchmarks/pipeline.py): 1 → 0.25 raises the share of ground-truth plane pixels
+        labelled "plane" from 0.68 to 0.84 (synthetic) and 0.31 to 0.55 (real) at equal SSC.
     min_object_pixels, max_object_pixels : int
         Regions with fewer or more pixels than these (at 640×480; scaled with the frame's size
         like ``min_plane_inliers``) get the objectness ``min_objectness``: the authors' released
@@ -106,6 +114,7 @@ class SceneCutConfig:
     pcl_plane_curvature: float = 0.01
     max_plane_candidates: int = 64
     duplicate_plane_angle: float = 10.0
+    objectness_scale: float = 0.25
     min_object_pixels: int = 1000
     max_object_pixels: int = 150_000
     min_objectness: float = 1e-3
@@ -115,7 +124,7 @@ class SceneCutConfig:
     max_depth_change_factor: float = 0.02
 
     def __post_init__(self):
-        positive = ("pcl_plane_angle", "sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness",
+        positive = ("objectness_scale", "pcl_plane_angle", "sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness",
                     "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)

@@ -341,7 +341,7 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     normal_sigmas = np.maximum(config.sigma_n, config.normal_spread * np.sqrt(np.maximum(own_bend, 0)))
     plane_score = plane_log_likelihood(moments, candidates, candidate_colors, normal_sigmas, color_sigmas, config)
 
-    f = objectness(hierarchy.altitudes, tree.parents(), config.l_mid, config.sigma_l)
+    f = config.objectness_scale * objectness(hierarchy.altitudes, tree.parents(), config.l_mid, config.sigma_l)
     n_pixels = frame.shape[0] * frame.shape[1]
     size_ok = (pixels >= config.scaled("min_object_pixels", n_pixels)) & (pixels <= config.scaled("max_object_pixels", n_pixels))
     f = np.where(size_ok, f, config.min_objectness)

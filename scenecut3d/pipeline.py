@@ -79,7 +79,7 @@ class SceneCut:
         lap("scores")
         cut = optimal_cut(hierarchy.tree, scores.node_score)
         lap("treecut")
-        segmentation = assemble_segmentation(frame, normals, boundary, hierarchy, scores, cut, timings)
+        segmentation = assemble_segmentation(frame, normals, boundary, hierarchy, scores, cut, config, timings)
         lap("result")
         segmentation.timings.update(timings)
         return segmentation

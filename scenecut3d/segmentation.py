@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .boundary import BoundaryMap
+from .config import SceneCutConfig
 from .energies import NodeScores
 from .frame import Frame
 from .hierarchy import Hierarchy
@@ -166,50 +167,56 @@ def segment_palette(n: int) -> np.ndarray:
 
 
 def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryMap, hierarchy: Hierarchy,
-                          scores: NodeScores, cut: Cut, timings: dict | None = None) -> Segmentation:
-    """Turn the selected nodes of a cut into labelled segments."""
+                          scores: NodeScores, cut: Cut, config: SceneCutConfig | None = None,
+                          timings: dict | None = None) -> Segmentation:
+    """Turn the selected nodes of a cut into labelled segments.
+
+    Nodes that took the same candidate plane become one surface, refitted on all its points; a
+    surface that ends up with fewer than ``min_plane_inliers`` points or less than
+    ``min_plane_area`` m² is discarded as a plane, as the paper's size filters discard small
+    planes, and reported as an object.
+    """
+    config = config or SceneCutConfig()
     nodes = cut.nodes
     node_label = scores.node_label[nodes]
     # Group key: candidate plane index for planes, P + node for objects.
     n_candidates = len(scores.candidates)
-    group = np.where(node_label >= 0, node_label, n_candidates + nodes)
-    keys, group_of_node = np.unique(group, return_inverse=True)
-    group_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=len(keys))
-    is_plane = keys < n_candidates
+    keys, group_of_node = np.unique(np.where(node_label >= 0, node_label, n_candidates + nodes), return_inverse=True)
+    n_groups = len(keys)
+    group_moments = scores.moments.take(nodes).sum_groups(group_of_node, n_groups)
+    group_normals, group_offsets, _ = group_moments.fit_planes()
+    group_z3 = np.bincount(group_of_node, weights=scores.sum_z3[nodes], minlength=n_groups)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        group_area = group_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(group_offsets))
+    is_plane = ((keys < n_candidates) & (group_moments.count >= config.scaled("min_plane_inliers", frame.valid.size))
+                & (group_area >= config.min_plane_area))
+    group_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=n_groups)
     order = np.lexsort((-group_pixels, ~is_plane))
-    segment_of_group = np.empty(len(keys), dtype=np.int32)
-    segment_of_group[order] = np.arange(1, len(keys) + 1, dtype=np.int32)
+    segment_of_group = np.empty(n_groups, dtype=np.int32)
+    segment_of_group[order] = np.arange(1, n_groups + 1, dtype=np.int32)
 
     segment_of_node = np.zeros(hierarchy.n_nodes, dtype=np.int32)
     segment_of_node[nodes] = segment_of_group[group_of_node]
     labels = segment_of_node[cut.leaf_node][hierarchy.leaf_labels]
 
-    n_segments = len(keys)
     flat_labels = labels.ravel()
-    valid = frame.valid.ravel()
-    pixel_count = np.bincount(flat_labels, minlength=n_segments + 1)
+    pixel_count = np.bincount(flat_labels, minlength=n_groups + 1)
     rgb = frame.color.reshape(-1, 3).astype(np.float64)
-    color_sum = np.stack([np.bincount(flat_labels, weights=rgb[:, c], minlength=n_segments + 1) for c in range(3)], axis=1)
+    color_sum = np.stack([np.bincount(flat_labels, weights=rgb[:, c], minlength=n_groups + 1) for c in range(3)], axis=1)
     mean_color = np.rint(color_sum / np.maximum(pixel_count, 1)[:, None]).astype(np.uint8)
-    valid_index = np.flatnonzero(valid)
+    valid_index = np.flatnonzero(frame.valid.ravel())
     valid_labels = flat_labels[valid_index]
     by_segment = valid_index[np.argsort(valid_labels, kind="stable")]
-    splits = np.searchsorted(np.sort(valid_labels), np.arange(1, n_segments + 2))
-    segment_moments = scores.moments.take(nodes).sum_groups(segment_of_node[nodes], n_segments + 1)
-    plane_normals, plane_offsets, _ = segment_moments.fit_planes()
-    z3 = np.bincount(valid_labels, weights=frame.depth.ravel()[valid_index].astype(np.float64) ** 3, minlength=n_segments + 1)
-    focal = frame.intrinsics.fx * frame.intrinsics.fy
+    splits = np.searchsorted(np.sort(valid_labels), np.arange(1, n_groups + 2))
 
     segments = []
     for g in order:
         sid = int(segment_of_group[g])
-        member_nodes = nodes[group_of_node == g]
         plane = area = None
-        kind = "plane" if is_plane[g] else "object"
-        if kind == "plane":
-            plane = np.append(plane_normals[sid], plane_offsets[sid])
-            area = float(z3[sid] / (focal * abs(plane_offsets[sid])))
-        segments.append(Segment(sid, kind, int(pixel_count[sid]), by_segment[splits[sid - 1]:splits[sid]],
-                                mean_color[sid], plane, area, member_nodes))
+        if is_plane[g]:
+            plane = np.append(group_normals[g], group_offsets[g])
+            area = float(group_area[g])
+        segments.append(Segment(sid, "plane" if is_plane[g] else "object", int(pixel_count[sid]),
+                                by_segment[splits[sid - 1]:splits[sid]], mean_color[sid], plane, area,
+                                nodes[group_of_node == g]))
     return Segmentation(labels, segments, frame, normals, boundary, hierarchy, scores, cut, dict(timings or {}))
-

@@ -194,7 +194,7 @@ def test_size_limits_give_min_objectness(scores, hierarchy):
     config = SceneCutConfig()
     n_pixels = 320 * 240
     low, high = 1000 * n_pixels // (640 * 480), 150_000 * n_pixels // (640 * 480)  # scaled from 640×480
-    raw = objectness(hierarchy.altitudes, hierarchy.parents, config.l_mid, config.sigma_l)
+    raw = config.objectness_scale * objectness(hierarchy.altitudes, hierarchy.parents, config.l_mid, config.sigma_l)
     small, large = scores.pixels < low, scores.pixels > high
     assert small.any() and large.any() and (~small & ~large).any()
     assert (scores.objectness[small | large] == config.min_objectness).all()
@@ -208,7 +208,11 @@ def test_size_limits_follow_the_config(small_frame, small_normals, hierarchy, sc
     raw = objectness(hierarchy.altitudes, hierarchy.parents)
     unlimited = score_nodes(small_frame, small_normals, hierarchy,
                             SceneCutConfig(min_object_pixels=0, max_object_pixels=10**9, pcl_plane_candidates=False))
-    np.testing.assert_array_equal(unlimited.objectness, raw)
+    np.testing.assert_array_equal(unlimited.objectness, SceneCutConfig().objectness_scale * raw)
+    # objectness_scale multiplies f(R) of Eq. 7 (1 is the paper's)
+    paper = score_nodes(small_frame, small_normals, hierarchy, SceneCutConfig(
+        min_object_pixels=0, max_object_pixels=10**9, pcl_plane_candidates=False, objectness_scale=1.0))
+    np.testing.assert_array_equal(paper.objectness, raw)
     # min_object_pixels is given at 640×480: 4000 there is 1000 pixels of this 320×240 frame.
     stricter = score_nodes(small_frame, small_normals, hierarchy, SceneCutConfig(min_object_pixels=4000, pcl_plane_candidates=False))
     between = (scores.pixels >= 250) & (scores.pixels < 1000) & (scores.objectness > 1e-3)
@@ -235,11 +239,13 @@ def test_hsv_cone_wraps_hue():
     assert np.linalg.norm(cone[3] - cone[0]) > 1.5
 
 
-@pytest.mark.xfail(strict=True, reason="bug: hsv_cone documents (…, 3) input but cv2.cvtColor reads an (N, 3) "
-                                      "array as an N×3 one-channel image and raises cv2.error (energies.py:27)")
 def test_hsv_cone_accepts_any_leading_shape():
-    rgb = np.array([[255, 0, 0], [0, 255, 0]], dtype=np.uint8)
-    np.testing.assert_allclose(hsv_cone(rgb), hsv_cone(rgb[None])[0])
+    rng = np.random.default_rng(5)
+    image = rng.integers(0, 256, size=(2, 4, 5, 3), dtype=np.uint8)
+    expected = np.stack([hsv_cone(im) for im in image])
+    np.testing.assert_allclose(hsv_cone(image), expected)
+    np.testing.assert_allclose(hsv_cone(image[0, 1]), expected[0, 1])  # (N, 3)
+    np.testing.assert_allclose(hsv_cone(image[0, 1, 2]), expected[0, 1, 2])  # (3,)
 
 
 # -- plane candidates ------------------------------------------------------------------------------

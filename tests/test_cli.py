@@ -1,0 +1,235 @@
+"""Command line (scenecut3d.cli), run as real subprocesses on generated files.
+
+Every subprocess pays for importing the package (about a second), so the session fixture starts
+all of them at once and the tests read their results.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scenecut3d.cli import main
+from scenecut3d.datasets.synthetic import write_scene
+from scenecut3d.frame import read_image
+
+CLI = (sys.executable, "-m", "scenecut3d.cli")
+
+
+@dataclass
+class Run:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@dataclass
+class CliSession:
+    root: Path
+    inputs: dict
+    runs: dict
+
+
+def _launch(commands: dict, cwd: Path) -> dict:
+    env = dict(os.environ, MPLBACKEND="Agg")
+    procs = {name: subprocess.Popen(argv, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for name, argv in commands.items()}
+    runs = {}
+    for name, proc in procs.items():
+        try:
+            out, err = proc.communicate(timeout=180)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+        runs[name] = Run(proc.returncode, out, err)
+    return runs
+
+
+@pytest.fixture(scope="session")
+def cli(tmp_path_factory, small_scene):
+    root = tmp_path_factory.mktemp("cli")
+    inputs = write_scene(small_scene, root / "in", "f")
+    inputs["intrinsics"] = str(root / "in" / "intrinsics.json")
+    Path(inputs["intrinsics"]).write_text(json.dumps(small_scene.intrinsics.to_dict()), encoding="utf-8")
+    inputs["bad_png"] = str(root / "in" / "broken.png")
+    Path(inputs["bad_png"]).write_bytes(b"\x89PNG\r\n\x1a\n" + b"not really a PNG" * 4)
+    inputs["output_file"] = str(root / "in" / "occupied")
+    Path(inputs["output_file"]).write_text("a file, not a folder")
+
+    def segment(out, color=inputs["color"], depth=inputs["depth"], intrinsics=inputs["intrinsics"]):
+        return [*CLI, "segment", "--color", color, "--depth", depth, "--intrinsics", intrinsics, "-o", str(root / out)]
+
+    commands = {
+        "help": [*CLI, "--help"],
+        "demo_help": [*CLI, "demo", "--help"],
+        "segment_help": [*CLI, "segment", "--help"],
+        "demo": [*CLI, "demo", "-o", str(root / "demo")],
+        "segment": segment("segmented"),
+        "missing_depth": segment("out_missing", depth=str(root / "in" / "nowhere_depth.png")),
+        "unreadable_png": segment("out_unreadable", color=inputs["bad_png"]),
+        "bad_depth_scale": [*segment("out_badscale"), "--depth-scale", "abc"],
+    }
+    console = shutil.which("scenecut3d")
+    if console:
+        commands["console_help"] = [console, "segment", "--help"]
+    return CliSession(root, inputs, _launch(commands, root))
+
+
+def assert_one_line_error(run, *needles):
+    assert run.returncode == 2, run
+    assert "Traceback" not in run.stderr, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1, run.stderr
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+# -- help ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("name", "expected"), [
+    ("help", ["usage: scenecut3d", "demo", "segment"]),
+    ("demo_help", ["usage: scenecut3d demo", "--output"]),
+    ("segment_help", ["usage: scenecut3d segment", "--color", "--depth", "--intrinsics", "--camera", "--depth-scale"]),
+])
+def test_help(cli, name, expected):
+    run = cli.runs[name]
+    assert run.returncode == 0, run
+    assert run.stderr == ""
+    for text in expected:
+        assert text in run.stdout
+
+
+def test_console_script(cli):
+    if "console_help" not in cli.runs:
+        pytest.skip("the scenecut3d console script is not on PATH")
+    run = cli.runs["console_help"]
+    assert run.returncode == 0, run
+    assert "usage: scenecut3d segment" in run.stdout and "--intrinsics" in run.stdout
+
+
+# -- demo and segment ------------------------------------------------------------------------------
+
+
+def check_outputs(folder: Path, shape):
+    assert sorted(p.name for p in folder.iterdir()) == ["labels.png", "overlay.png", "segments.json"]
+    labels = read_image(folder / "labels.png")
+    assert labels.dtype == np.uint16 and labels.shape == shape
+    overlay = read_image(folder / "overlay.png")
+    assert overlay.dtype == np.uint8 and overlay.shape == (*shape, 3)
+    summary = json.loads((folder / "segments.json").read_text(encoding="utf-8"))
+    assert (summary["height"], summary["width"]) == shape
+    assert len(summary["segments"]) == summary["n_planes"] + summary["n_objects"] > 1
+    assert set(np.unique(labels).tolist()) - {0} == {s["id"] for s in summary["segments"]}
+    return labels, summary
+
+
+def test_demo(cli):
+    run = cli.runs["demo"]
+    assert run.returncode == 0, run
+    labels, summary = check_outputs(cli.root / "demo", (480, 640))
+    assert summary["n_planes"] >= 2 and summary["n_objects"] >= 2
+    assert "SSC" in run.stdout
+    assert f"{summary['n_planes']} planes, {summary['n_objects']} objects in a 640×480 frame" in run.stdout
+
+
+def test_segment_files(cli, small_scene):
+    run = cli.runs["segment"]
+    assert run.returncode == 0, run
+    labels, summary = check_outputs(cli.root / "segmented", small_scene.depth.shape)
+    assert summary["intrinsics"] == small_scene.intrinsics.to_dict()
+    assert "wrote labels" in run.stdout
+
+
+# -- errors ----------------------------------------------------------------------------------------
+
+
+def test_missing_depth_file(cli):
+    assert_one_line_error(cli.runs["missing_depth"], "nowhere_depth.png")
+    assert not (cli.root / "out_missing").exists()
+
+
+def test_unreadable_png(cli):
+    assert_one_line_error(cli.runs["unreadable_png"], "broken.png")
+    assert not (cli.root / "out_unreadable").exists()
+
+
+def test_bad_arguments_subprocess(cli):
+    run = cli.runs["bad_depth_scale"]
+    assert run.returncode == 2, run
+    assert "usage: scenecut3d segment" in run.stderr and "--depth-scale" in run.stderr
+    assert "Traceback" not in run.stderr
+    assert not (cli.root / "out_badscale").exists()
+
+
+def run_main(argv, capsys):
+    code = main(argv)
+    return code, capsys.readouterr().err
+
+
+def segment_args(cli, out, **overrides):
+    files = {"color": cli.inputs["color"], "depth": cli.inputs["depth"], "intrinsics": cli.inputs["intrinsics"], **overrides}
+    return ["segment", "--color", files["color"], "--depth", files["depth"], "--intrinsics", files["intrinsics"], "-o", str(out)]
+
+
+def test_missing_intrinsics_file(cli, tmp_path, capsys):
+    code, err = run_main(segment_args(cli, tmp_path / "o", intrinsics=str(tmp_path / "nowhere.json")), capsys)
+    assert code == 2 and err.count("\n") == 1 and "nowhere.json" in err
+
+
+@pytest.mark.xfail(strict=True, reason="bug: frame.py read_intrinsics (lines 93-98) does not catch UnicodeDecodeError, "
+                                      "so a binary intrinsics file gives \"'utf-8' codec can't decode byte 0x89\" "
+                                      "without the file's name")
+def test_binary_intrinsics_file_is_named(cli, tmp_path, capsys):
+    code, err = run_main(segment_args(cli, tmp_path / "o", intrinsics=cli.inputs["labels"]), capsys)
+    assert code == 2 and "f_labels.png" in err
+
+
+@pytest.mark.xfail(strict=True, reason="bug: export.py:60 save_images' folder.mkdir raises FileExistsError when -o "
+                                      "names an existing file; cli.main only catches ValueError/TypeError, so the "
+                                      "command dies with a traceback (exit 1) instead of exit 2 and a message")
+def test_output_that_is_a_file(cli, capsys):
+    code, err = run_main(segment_args(cli, cli.inputs["output_file"]), capsys)
+    assert code == 2 and "occupied" in err
+
+
+@pytest.mark.parametrize("argv", [
+    [],
+    ["frobnicate"],
+    ["segment"],
+    ["segment", "--color", "c.png", "--depth", "d.png", "-o", "out"],  # no camera
+    ["segment", "--color", "c.png", "--depth", "d.png", "--camera", "primesense", "--intrinsics", "k.json", "-o", "out"],
+    ["segment", "--color", "c.png", "--depth", "d.png", "--camera", "kinect", "-o", "out"],
+    ["segment", "--color", "c.png", "--depth", "d.png", "--camera", "primesense"],  # no output
+    ["segment", "--color", "c.png", "--depth", "d.png", "--camera", "primesense", "-o", "out", "--depth-scale", "x"],
+    ["demo", "--no-such-option"],
+])
+def test_bad_arguments(argv, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    assert "usage: scenecut3d" in capsys.readouterr().err
+
+
+def test_invalid_values_exit_2_with_a_message(cli, tmp_path, capsys):
+    color, depth = cli.inputs["color"], cli.inputs["depth"]
+    assert main(["segment", "--color", color, "--depth", depth, "--intrinsics", cli.inputs["intrinsics"],
+                 "--depth-scale", "-5", "-o", str(tmp_path / "a")]) == 2
+    assert "depth_scale" in capsys.readouterr().err
+    # the PrimeSense camera is 640×480; the files are 320×240
+    assert main(["segment", "--color", color, "--depth", depth, "--camera", "primesense", "-o", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "640×480" in err
+    # a colour image given as depth
+    assert main(["segment", "--color", color, "--depth", color, "--intrinsics", cli.inputs["intrinsics"],
+                 "-o", str(tmp_path / "c")]) == 2
+    assert "f_color.png" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == []
