@@ -78,6 +78,9 @@ def main(argv=None) -> int:
     except (ValueError, TypeError) as e:
         print(f"scenecut3d {args.command}: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as e:
+        print(f"scenecut3d {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_FAILURE
 
 
 if __name__ == "__main__":

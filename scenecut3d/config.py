@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
+
+import numpy as np
 
 __all__ = ["SceneCutConfig"]
 
@@ -132,8 +135,10 @@ class SceneCutConfig:
                 if not isinstance(value, bool):
                     raise TypeError(f"SceneCutConfig.{field.name} must be True or False, got {value!r}")
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or not math.isfinite(value):
                 raise TypeError(f"SceneCutConfig.{field.name} must be a finite number, got {value!r}")
+            value = float(value) if field.type in (float, "float") else value
+            object.__setattr__(self, field.name, value)
             if field.name in positive and value <= 0:
                 raise ValueError(f"SceneCutConfig.{field.name} must be positive, got {value}")
             if value < 0:
@@ -141,6 +146,7 @@ class SceneCutConfig:
         for name in ("min_plane_inliers", "min_object_pixels", "max_object_pixels", "max_plane_candidates", "working_max_pixels", "boundary_quantization"):
             if not float(getattr(self, name)).is_integer():
                 raise TypeError(f"SceneCutConfig.{name} must be an integer, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, int(getattr(self, name)))
         if not 0 <= self.min_plane_normal_agreement <= 1:
             raise ValueError("SceneCutConfig.min_plane_normal_agreement must lie in [0, 1]")
         if self.working_max_pixels < 64:

@@ -57,6 +57,8 @@ def write_json(path, data) -> Path:
 def save_images(segmentation, folder) -> dict:
     """Write ``labels.png`` (uint16 segment ids), ``overlay.png`` and ``segments.json`` into ``folder``."""
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"output folder {str(folder)!r} is occupied by a file")
     folder.mkdir(parents=True, exist_ok=True)
     if segmentation.labels.max() > np.iinfo(np.uint16).max:
         raise ValueError("more than 65535 segments do not fit a 16-bit label PNG")

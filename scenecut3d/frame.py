@@ -94,7 +94,7 @@ def read_intrinsics(path_or_dict) -> Intrinsics:
                 data = json.load(f)
         except OSError as e:
             raise ValueError(f"cannot read intrinsics file {source!r}: {e.strerror or e}") from None
-        except json.JSONDecodeError as e:
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise ValueError(f"intrinsics file {source!r} is not valid JSON: {e}") from None
     if not isinstance(data, dict):
         raise ValueError(f"{source}: expected a JSON object")

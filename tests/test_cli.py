@@ -185,17 +185,11 @@ def test_missing_intrinsics_file(cli, tmp_path, capsys):
     assert code == 2 and err.count("\n") == 1 and "nowhere.json" in err
 
 
-@pytest.mark.xfail(strict=True, reason="bug: frame.py read_intrinsics (lines 93-98) does not catch UnicodeDecodeError, "
-                                      "so a binary intrinsics file gives \"'utf-8' codec can't decode byte 0x89\" "
-                                      "without the file's name")
 def test_binary_intrinsics_file_is_named(cli, tmp_path, capsys):
     code, err = run_main(segment_args(cli, tmp_path / "o", intrinsics=cli.inputs["labels"]), capsys)
     assert code == 2 and "f_labels.png" in err
 
 
-@pytest.mark.xfail(strict=True, reason="bug: export.py:60 save_images' folder.mkdir raises FileExistsError when -o "
-                                      "names an existing file; cli.main only catches ValueError/TypeError, so the "
-                                      "command dies with a traceback (exit 1) instead of exit 2 and a message")
 def test_output_that_is_a_file(cli, capsys):
     code, err = run_main(segment_args(cli, cli.inputs["output_file"]), capsys)
     assert code == 2 and "occupied" in err

@@ -87,8 +87,6 @@ def test_boundary_values_are_accepted():
     assert c.sigma_d == 1 and c.min_plane_normal_agreement == 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="bug: SceneCutConfig.__post_init__ (config.py:~127, isinstance(value, (int, float))) accepts only Python int/float, so NumPy scalars "
-                                      "(np.int64 from np.arange, np.float32) raise 'must be a finite number'")
 @pytest.mark.parametrize(("name", "value"), [("min_plane_inliers", np.int64(4000)), ("sigma_d", np.float32(0.03))])
 def test_numpy_scalars_are_numbers(name, value):
     assert getattr(SceneCutConfig(**{name: value}), name) == value
