@@ -234,16 +234,16 @@ def _merge_coplanar(own: RegionMoments, planes: np.ndarray, config: SceneCutConf
 def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels: np.ndarray, planes: np.ndarray,
                    config: SceneCutConfig) -> _PlanePool:
     """Pool of PCL's planes, coplanar ones (a table top split by the objects on it) merged and refitted."""
-    group = _merge_coplanar(region_moments(frame.xyz, normals, colors, labels - 1, len(planes)), planes, config)
+    pieces = region_moments(frame.xyz, normals, colors, labels - 1, len(planes))
+    group = _merge_coplanar(pieces, planes, config)
     n_groups = int(group.max()) + 1 if len(group) else 0
-    labels = np.where(labels > 0, np.append(0, group + 1)[labels], 0)
-    own = region_moments(frame.xyz, normals, colors, labels - 1, n_groups)
+    own = pieces.sum_groups(group, n_groups)
     plane_normals, offsets, _ = own.fit_planes()
-    planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
     z = frame.depth.ravel()
     on_plane = (labels.ravel() > 0) & np.isfinite(z)
-    z3 = np.bincount(labels.ravel()[on_plane] - 1, weights=z[on_plane].astype(np.float64) ** 3, minlength=len(planes))
-    return _PlanePool(planes, own, z3, np.full(n_groups, -1))
+    piece_z3 = np.bincount(labels.ravel()[on_plane] - 1, weights=z[on_plane].astype(np.float64) ** 3, minlength=len(planes))
+    z3 = np.bincount(group, weights=piece_z3, minlength=n_groups)
+    return _PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, z3, np.full(n_groups, -1))
 
 
 def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -> np.ndarray:

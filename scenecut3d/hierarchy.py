@@ -9,6 +9,7 @@ the UCM level in [0, 1] at which it is formed.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -101,6 +102,12 @@ def _rag_weight_lookup(rag, rag_weights):
     return lookup
 
 
+@functools.lru_cache(maxsize=8)
+def _grid_graph(shape: tuple[int, int]):
+    """higra's 4-adjacency graph of an image shape; building it costs as much as a watershed, so it is kept."""
+    return hg.get_4_adjacency_graph(shape)
+
+
 def reduction_factor(shape: tuple[int, int], max_pixels: int) -> int:
     """Smallest integer k such that the k-fold reduced image has at most ``max_pixels`` pixels."""
     h, w = shape
@@ -149,7 +156,7 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
     q = config.boundary_quantization
     strength = (np.floor(boundary.strength * q) / q).astype(np.float32)
     orientation = boundary.orientation
-    graph = hg.get_4_adjacency_graph(small_shape)
+    graph = _grid_graph(small_shape)
     edge_weights = hg.weight_graph(graph, strength, hg.WeightFunction.mean)
     tree = None
     if small_shape[0] * small_shape[1] > 1:

@@ -209,6 +209,8 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     by_segment = valid_index[np.argsort(valid_labels, kind="stable")]
     splits = np.searchsorted(np.sort(valid_labels), np.arange(1, n_groups + 2))
 
+    node_order = np.argsort(group_of_node, kind="stable")
+    node_splits = np.searchsorted(group_of_node[node_order], np.arange(n_groups + 1))
     segments = []
     for g in order:
         sid = int(segment_of_group[g])
@@ -218,5 +220,5 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
             area = float(group_area[g])
         segments.append(Segment(sid, "plane" if is_plane[g] else "object", int(pixel_count[sid]),
                                 by_segment[splits[sid - 1]:splits[sid]], mean_color[sid], plane, area,
-                                nodes[group_of_node == g]))
+                                nodes[node_order[node_splits[g]:node_splits[g + 1]]]))
     return Segmentation(labels, segments, frame, normals, boundary, hierarchy, scores, cut, dict(timings or {}))
