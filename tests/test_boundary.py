@@ -154,9 +154,11 @@ def test_weights_select_the_cues():
     depth[:, W // 2:] = 1.5
     frame = Frame.from_arrays(np.full((H, W, 3), 128, dtype=np.uint8), depth, INTRINSICS, depth_scale=1.0)
     normals, _ = estimate_normals(frame.xyz)
-    zero = [0.0] * len(CUE_NAMES)
-    colour_only = dict(features=list(CUE_NAMES), weights=[5.0, 5.0, 5.0, 0, 0, 0], bias=-5.0)
-    depth_only = dict(features=list(CUE_NAMES), weights=zero[:3] + [5.0, 0, 0], bias=-5.0)
+    def weights(**by_name):
+        return dict(features=list(CUE_NAMES), weights=[by_name.get(n, 0.0) for n in CUE_NAMES], bias=-5.0)
+
+    colour_only = weights(color_s1=5.0, color_s2=5.0, color_s4=5.0)
+    depth_only = weights(disparity=5.0)
     blind = GeometricBoundaryDetector(colour_only)(frame, normals).strength
     seeing = GeometricBoundaryDetector(depth_only)(frame, normals).strength
     np.testing.assert_allclose(blind, 1 / (1 + np.exp(5.0)), rtol=1e-5)  # no colour edge anywhere

@@ -4,6 +4,8 @@ Cues (per pixel, all at full resolution, computed with OpenCV):
 
 * ``color_s{σ}``: gradient magnitude of the CIE-Lab image smoothed at scale σ ∈ {1, 2, 4} px,
   scaled by σ√(2π) so that a step edge gives its height at every scale;
+* ``color_contrast``: ``color_s1`` divided by its mean over a 21×21 window (+1): high on an isolated
+  edge, low inside texture, where every pixel has a strong gradient;
 * ``disparity``: the largest jump of (nominal) disparity ``fx · b / z`` to a 4-neighbour, in pixels,
   ``b = 7.5 cm``, so the cue follows the sensor's noise, which grows with z²;
 * ``hole``: the pixel borders a pixel without depth;
@@ -28,7 +30,8 @@ from ._base import BoundaryMap
 __all__ = ["GeometricBoundaryDetector", "boundary_cues", "CUE_NAMES"]
 
 COLOR_SCALES = (1.0, 2.0, 4.0)
-CUE_NAMES = tuple(f"color_s{int(s)}" for s in COLOR_SCALES) + ("disparity", "hole", "normal")
+CUE_NAMES = tuple(f"color_s{int(s)}" for s in COLOR_SCALES) + ("color_contrast", "disparity", "hole", "normal")
+CONTRAST_WINDOW_PX = 21
 NOMINAL_BASELINE_M = 0.075
 CUE_SMOOTHING_PX = 1.0
 
@@ -54,6 +57,8 @@ def boundary_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
         gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
         magnitude = np.sqrt((gx * gx + gy * gy).sum(axis=2))
         cues[f"color_s{int(sigma)}"] = magnitude * np.float32(sigma * np.sqrt(2 * np.pi))
+    fine = cues["color_s1"]
+    cues["color_contrast"] = fine / (cv2.blur(fine, (CONTRAST_WINDOW_PX, CONTRAST_WINDOW_PX)) + np.float32(1.0))
 
     z = frame.depth
     valid = np.isfinite(z)
@@ -84,7 +89,7 @@ def cue_features(cues: dict[str, np.ndarray]) -> np.ndarray:
     features = []
     for name in CUE_NAMES:
         value = cues[name]
-        if name != "hole":
+        if name not in ("hole", "color_contrast"):
             value = np.log1p(value)
         features.append(cv2.GaussianBlur(value, (0, 0), CUE_SMOOTHING_PX))
     return np.stack(features, axis=-1)
