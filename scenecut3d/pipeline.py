@@ -1,12 +1,15 @@
 """The SceneCut pipeline: Frame → BoundaryMap → Hierarchy → NodeScores → Cut → Segmentation.
 
 Normals, boundaries, the hierarchy and PCL's plane proposals run on the frame reduced to at most
-``config.working_max_pixels`` pixels; moments, plane fits and labels use every pixel.
+``config.working_max_pixels`` pixels; moments, plane fits and labels use every pixel. The plane
+proposals run in a second thread beside the boundary and hierarchy stages, so the "planes" timing
+is only the wait for them.
 """
 
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 from .boundary import BoundaryDetector, GeometricBoundaryDetector
 from .config import SceneCutConfig
@@ -66,15 +69,18 @@ class SceneCut:
                                            smoothing_size=config.normal_smoothing_size)
         normals = upsample(work_normals, factor, frame.shape)
         lap("normals")
-        boundary = self.boundary_detector(work, work_normals)
-        lap("boundary")
-        hierarchy = build_hierarchy(boundary, config, factor, frame.shape)
-        lap("hierarchy")
-        proposals = None
-        if config.pcl_plane_candidates:
-            labels, planes = propose_planes(work, work_normals, config)
-            proposals = (upsample(labels, factor, frame.shape), planes)
-        lap("planes")
+        with ThreadPoolExecutor(max_workers=1) as side:
+            # PCL's plane proposals (native, GIL released) run beside the boundary and hierarchy stages.
+            planes_job = side.submit(propose_planes, work, work_normals, config) if config.pcl_plane_candidates else None
+            boundary = self.boundary_detector(work, work_normals)
+            lap("boundary")
+            hierarchy = build_hierarchy(boundary, config, factor, frame.shape)
+            lap("hierarchy")
+            proposals = None
+            if planes_job is not None:
+                labels, planes = planes_job.result()
+                proposals = (upsample(labels, factor, frame.shape), planes)
+            lap("planes")
         scores = score_nodes(frame, normals, hierarchy, config, proposals)
         lap("scores")
         cut = optimal_cut(hierarchy.tree, scores.node_score)
