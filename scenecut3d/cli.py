@@ -1,6 +1,7 @@
-"""Command line: ``scenecut3d demo | segment``.
+"""Command line: ``scenecut3d demo | segment | batch``.
 
-Exit codes: 0 success, 2 bad arguments or unreadable/invalid input, 1 any other failure.
+Exit codes: 0 success, 2 bad arguments or unreadable/invalid input (for ``batch``: an unreadable
+dataset), 3 ``batch`` finished but some frames failed, 1 any other failure, 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -11,30 +12,37 @@ from pathlib import Path
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_FRAMES_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+_EXIT_CODES = ("exit status: 0 success, 2 bad arguments or unreadable/invalid input, "
+               "3 (batch) some frames failed, 1 other failures, 130 interrupted")
 
 
-def _print_summary(seg, out_paths) -> None:
+def _print_summary(seg, out_paths: dict) -> None:
     print(f"{len(seg.planes)} planes, {len(seg.objects)} objects in a {seg.labels.shape[1]}×{seg.labels.shape[0]} frame")
     print("stage timings (ms): " + ", ".join(f"{k} {v * 1000:.0f}" for k, v in seg.timings.items())
           + f"; total {sum(seg.timings.values()) * 1000:.0f}")
     for s in seg.planes[:8]:
         a, b, c, d = s.plane
         print(f"  plane {s.id:3d}: {s.pixel_count:7d} px, {s.area:6.2f} m², {a:+.3f}x {b:+.3f}y {c:+.3f}z {d:+.3f} = 0")
+    files = ("labels", "overlay", "summary", "glb")
     for name, path in out_paths.items():
-        print(f"wrote {name}: {path}")
+        if name in files:
+            print(f"wrote {name}: {path}")
+    n_ply = sum(1 for name in out_paths if name not in files)
+    if n_ply:
+        print(f"wrote {n_ply} segment PLY files into {out_paths['summary'].parent}")
 
 
 def _demo(args) -> int:
     from . import segment_pointcloud
     from .datasets.synthetic import default_scene
     from .evaluation import evaluate
-    from .export import save_images
+    from .export import write_outputs
 
     scene = default_scene()
     seg = segment_pointcloud(scene.frame())
-    paths = save_images(seg, args.output)
-    _print_summary(seg, paths)
+    _print_summary(seg, write_outputs(seg, args.output, ply=True, glb=True))
     scores = evaluate(seg.labels, scene.instances)
     print(f"against the scene's ground truth: SSC {scores['ssc']:.3f}, SC {scores['sc']:.3f}, "
           f"F-region {scores['fr']:.3f} ({scores['n_gt']} true instances)")
@@ -43,31 +51,92 @@ def _demo(args) -> int:
 
 def _segment(args) -> int:
     from . import segment_pointcloud
-    from .export import save_images
-    from .frame import Frame, Intrinsics
+    from .datasets.sequences import camera_intrinsics
+    from .export import write_outputs
+    from .frame import Frame
 
-    intrinsics = Intrinsics.primesense() if args.camera == "primesense" else args.intrinsics
+    intrinsics = camera_intrinsics(args.camera) if args.camera else args.intrinsics
     frame = Frame.from_files(args.color, args.depth, intrinsics, args.depth_scale)
     seg = segment_pointcloud(frame)
-    _print_summary(seg, save_images(seg, args.output))
+    _print_summary(seg, write_outputs(seg, args.output, ply=args.ply, glb=args.glb))
     return EXIT_OK
 
 
+def _batch(args) -> int:
+    from tqdm import tqdm
+
+    from .batch import SUMMARY_FILE, segment_dataset
+
+    if args.depth_scale is not None and not args.depth_scale > 0:
+        raise ValueError(f"depth_scale must be a positive number, got {args.depth_scale}")
+
+    def report(result):
+        if result.status == "failed":
+            tqdm.write(f"scenecut3d batch: frame {result.id} failed: {result.message}", file=sys.stderr)
+
+    summary = segment_dataset(args.dataset, args.output, kind=None if args.kind == "auto" else args.kind,
+                              intrinsics=args.intrinsics, camera=args.camera, depth_scale=args.depth_scale,
+                              workers=args.workers, progress=True if args.progress else None, ply=args.ply,
+                              glb=args.glb, overwrite=args.overwrite, max_frames=args.max_frames, on_result=report)
+    print(summary.report())
+    print(f"wrote {args.output / SUMMARY_FILE}")
+    return EXIT_OK if summary.ok else EXIT_FRAMES_FAILED
+
+
+def _add_camera(parser, required: bool) -> None:
+    from .datasets.sequences import CAMERAS
+
+    camera = parser.add_mutually_exclusive_group(required=required)
+    camera.add_argument("--intrinsics", type=Path, help="intrinsics JSON (flat fx/fy/cx/cy/width/height or Open3D's)")
+    camera.add_argument("--camera", choices=list(CAMERAS),
+                        help="a known camera: Open3D's PrimeSense default or TUM's fr1/fr2/fr3 calibration")
+
+
+def _add_formats(parser) -> None:
+    parser.add_argument("--ply", action="store_true", help="also write one PLY per segment (mesh, or points)")
+    parser.add_argument("--glb", action="store_true", help="also write scene.glb, one named node per segment")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="scenecut3d", description="Segment RGB-D frames into object instances and planar surfaces.")
+    parser = argparse.ArgumentParser(prog="scenecut3d", description="Segment RGB-D frames into object instances and planar surfaces.",
+                                     epilog=_EXIT_CODES)
     commands = parser.add_subparsers(dest="command", required=True)
-    demo = commands.add_parser("demo", help="segment the embedded synthetic scene and write every output")
+    demo = commands.add_parser("demo", help="segment the embedded synthetic scene and write every output",
+                               description="Segment the embedded synthetic scene and write labels.png, overlay.png, "
+                                           "segments.json, scene.glb and one PLY per segment.", epilog=_EXIT_CODES)
     demo.add_argument("-o", "--output", type=Path, default=Path("scenecut3d_demo"), help="output folder (default: %(default)s)")
     demo.set_defaults(run=_demo)
-    segment = commands.add_parser("segment", help="segment one colour + depth image pair")
+
+    segment = commands.add_parser("segment", help="segment one colour + depth image pair",
+                                  description="Segment one colour + depth image pair into labels.png, overlay.png "
+                                              "and segments.json (and optionally PLYs and scene.glb).", epilog=_EXIT_CODES)
     segment.add_argument("--color", required=True, type=Path, help="8-bit colour image")
     segment.add_argument("--depth", required=True, type=Path, help="16-bit depth PNG")
-    camera = segment.add_mutually_exclusive_group(required=True)
-    camera.add_argument("--intrinsics", type=Path, help="intrinsics JSON (flat fx/fy/cx/cy/width/height or Open3D's)")
-    camera.add_argument("--camera", choices=["primesense"], help="a known camera: Open3D's PrimeSense default")
+    _add_camera(segment, required=True)
     segment.add_argument("--depth-scale", type=float, default=1000.0, help="depth units per metre (default 1000; TUM 5000)")
     segment.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    _add_formats(segment)
     segment.set_defaults(run=_segment)
+
+    batch = commands.add_parser(
+        "batch", help="segment every frame of a dataset folder (resumable)",
+        description="Segment every frame of a folder of frames (*_color.png/*_depth.png pairs or rgb/ + depth/), "
+                    "a TUM RGB-D sequence (rgb.txt, depth.txt) or an ICL-NUIM folder (rgb/, depth/, trajectory.log) "
+                    "into OUT/<frame id>/. Frames whose segments.json exists are skipped; a frame that fails is "
+                    "reported and the batch goes on; OUT/batch_summary.json lists every frame's outcome.",
+        epilog=_EXIT_CODES)
+    batch.add_argument("dataset", type=Path, help="dataset folder")
+    batch.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    batch.add_argument("--kind", choices=["auto", "folder", "tum", "icl"], default="auto",
+                       help="dataset layout (default: told from its files)")
+    _add_camera(batch, required=False)
+    batch.add_argument("--depth-scale", type=float, help="depth units per metre (default: 5000 for TUM, else 1000)")
+    batch.add_argument("--workers", type=int, default=1, help="frames segmented in parallel processes (default 1)")
+    batch.add_argument("--max-frames", type=int, help="only the first N frames")
+    batch.add_argument("--overwrite", action="store_true", help="segment finished frames again")
+    batch.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    _add_formats(batch)
+    batch.set_defaults(run=_batch)
     return parser
 
 
@@ -81,6 +150,10 @@ def main(argv=None) -> int:
     except OSError as e:
         print(f"scenecut3d {args.command}: error: {e}", file=sys.stderr)
         return EXIT_FAILURE
+    except KeyboardInterrupt:
+        # files are written atomically: what is finished stays, and a batch resumes from there
+        print(f"scenecut3d {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

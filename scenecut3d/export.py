@@ -1,7 +1,12 @@
 """Export stage: every file the package writes, written atomically.
 
 Each writer writes to a temporary file in the target's folder and renames it into place, so an
-interrupted or failed export never leaves a partial file behind.
+interrupted or failed export never leaves a partial file behind. Exports of several files write
+all of them first and rename them only when every one is complete, ``segments.json`` last: a
+folder with a ``segments.json`` holds a finished export.
+
+Formats: PNG (labels, overlay), JSON (summary), PLY (one per segment: a mesh when it has faces,
+else points) and GLB (one glTF scene, one node per segment).
 """
 
 from __future__ import annotations
@@ -9,61 +14,247 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_path", "write_png", "write_json", "save_images"]
+__all__ = ["atomic_path", "atomic_paths", "write_png", "write_json", "save_images", "write_outputs",
+           "export_segmentation", "write_glb", "build_scene", "segment_name", "FORMATS"]
+
+FORMATS = ("glb", "ply")
+
+_SEGMENT_FILE = re.compile(r"(plane|object)_\d{3,}\.ply")
+
+# glTF is y-up with the camera looking down -z; the camera frame is y-down, looking down +z.
+_CAMERA_TO_GLTF = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
 @contextlib.contextmanager
-def atomic_path(path, suffix: str | None = None):
-    """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
-    path = Path(path)
-    if path.parent and not path.parent.exists():
-        raise ValueError(f"output folder does not exist: {str(path.parent)!r}")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or path.suffix, dir=path.parent)
-    os.close(fd)
+def atomic_paths(paths):
+    """Yield temporary paths beside ``paths``; rename them into place, in order, only if the block succeeds.
+
+    Raises
+    ------
+    ValueError
+        If the folder of a path does not exist.
+    """
+    paths = [Path(p) for p in paths]
+    for path in paths:
+        if path.parent and not path.parent.exists():
+            raise ValueError(f"output folder does not exist: {str(path.parent)!r}")
+    tmps = []
     try:
-        yield Path(tmp)
-        os.replace(tmp, path)
+        for path in paths:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+            os.close(fd)
+            tmps.append(Path(tmp))
+        yield list(tmps)
+        for tmp, path in zip(tmps, paths):
+            os.replace(tmp, path)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        for tmp in tmps:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
         raise
 
 
-def write_png(path, image: np.ndarray) -> Path:
-    """Write an (H, W) uint8/uint16 or (H, W, 3) uint8 image as PNG."""
-    from PIL import Image
+@contextlib.contextmanager
+def atomic_path(path):
+    """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
+    with atomic_paths([path]) as (tmp,):
+        yield tmp
 
+
+def _check_png(image) -> np.ndarray:
     image = np.asarray(image)
     if image.dtype not in (np.uint8, np.uint16) or image.ndim not in (2, 3):
         raise TypeError(f"PNG images must be H×W uint8/uint16 or H×W×3 uint8, got {image.dtype} {image.shape}")
     if image.dtype == np.uint16 and image.ndim != 2:
         raise TypeError("16-bit PNG images must be single-channel")
+    return image
+
+
+def _save_png(tmp: Path, image: np.ndarray) -> None:
+    from PIL import Image
+
+    Image.fromarray(image).save(tmp, format="PNG")
+
+
+def _save_json(tmp: Path, data) -> None:
+    tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+
+
+def write_png(path, image: np.ndarray) -> Path:
+    """Write an (H, W) uint8/uint16 or (H, W, 3) uint8 image as PNG."""
+    image = _check_png(image)
     with atomic_path(path) as tmp:
-        Image.fromarray(image).save(tmp, format="PNG")
+        _save_png(tmp, image)
     return Path(path)
 
 
 def write_json(path, data) -> Path:
+    """Write ``data`` as indented UTF-8 JSON."""
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+        _save_json(tmp, data)
     return Path(path)
+
+
+def segment_name(segment) -> str:
+    """``plane_003`` / ``object_012``: the segment's node name in GLB files and file stem in PLY exports."""
+    return f"{segment.kind}_{segment.id:03d}"
+
+
+def _segment_geometry(segmentation) -> dict:
+    """Segment id → ``trimesh.Trimesh`` (when it has faces) or ``trimesh.PointCloud`` (its valid points), or None."""
+    import trimesh
+
+    meshes = {**segmentation.plane_meshes(), **segmentation.object_meshes()}
+    xyz = segmentation.frame.xyz.reshape(-1, 3)
+    rgb = segmentation.frame.color.reshape(-1, 3)
+    out = {}
+    for s in segmentation.segments:
+        mesh = meshes.get(s.id)
+        if mesh is not None and len(mesh.faces):
+            out[s.id] = mesh
+        elif s.point_count:
+            colors = np.concatenate([rgb[s.indices], np.full((s.point_count, 1), 255, np.uint8)], axis=1)
+            out[s.id] = trimesh.PointCloud(xyz[s.indices].astype(np.float64), colors=colors)
+        else:
+            out[s.id] = None
+    return out
+
+
+def build_scene(segmentation):
+    """The segmentation as a ``trimesh.Scene``: one node per segment, named by :func:`segment_name`.
+
+    Planes are their :meth:`~scenecut3d.Segmentation.plane_meshes`, objects their
+    :meth:`~scenecut3d.Segmentation.object_meshes`; a segment without faces is its points, one
+    without valid points an empty node. Each node's metadata (glTF ``extras``) is the segment's
+    ``to_dict()``: id, kind, counts, colour, and for planes ``plane`` ``[a, b, c, d]`` and
+    ``area_m2``. Vertex data and plane equations are in the camera frame (metres; x right, y down,
+    z forward); the segment nodes hang under a node ``camera_frame`` that turns them into glTF's
+    y-up, looking-down-−z convention, so viewers show the scene upright. The scene's metadata is
+    the image size and intrinsics.
+    """
+    return _build_scene(segmentation, _segment_geometry(segmentation))
+
+
+def _build_scene(segmentation, geometry: dict):
+    import trimesh
+
+    scene = trimesh.Scene()
+    h, w = segmentation.labels.shape
+    scene.metadata.update({"width": w, "height": h, "intrinsics": segmentation.frame.intrinsics.to_dict(),
+                           "n_planes": len(segmentation.planes), "n_objects": len(segmentation.objects)})
+    scene.graph.update(frame_to="camera_frame", frame_from=scene.graph.base_frame, matrix=_CAMERA_TO_GLTF)
+    for s in segmentation.segments:
+        name = segment_name(s)
+        if geometry[s.id] is None:
+            scene.graph.update(frame_to=name, frame_from="camera_frame", metadata=s.to_dict())
+        else:
+            scene.add_geometry(geometry[s.id], node_name=name, geom_name=name, parent_node_name="camera_frame",
+                               metadata=s.to_dict())
+    return scene
+
+
+def write_glb(segmentation, path) -> Path:
+    """Write :func:`build_scene` as a binary glTF (``.glb``) file."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(build_scene(segmentation).export(file_type="glb"))
+    return path
+
+
+def write_outputs(segmentation, folder, *, ply: bool = False, glb: bool = False) -> dict:
+    """Write a segmentation's files into ``folder`` (created if needed), all or none.
+
+    Always ``labels.png`` (uint16 segment ids), ``overlay.png`` (:meth:`~scenecut3d.Segmentation.overlay`)
+    and ``segments.json`` (:meth:`~scenecut3d.Segmentation.to_dict`); with ``ply`` also one
+    ``plane_003.ply`` / ``object_012.ply`` per segment (binary PLY with vertex colours: its mesh
+    when it has faces, else its points; none for a segment without valid points); with ``glb``
+    also ``scene.glb`` (:func:`write_glb`). Every file is complete before any is renamed into
+    place, ``segments.json`` last; after a failure nothing new is left (a folder this call created
+    is removed again). A PLY export removes the segment PLYs of an earlier one that it does not
+    replace.
+
+    Returns
+    -------
+    dict of str to Path
+        Every segment's name (with ``ply``), ``"glb"`` (with ``glb``), ``"labels"``,
+        ``"overlay"``, ``"summary"``: the files, in the order they were renamed into place.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"output folder {str(folder)!r} is occupied by a file")
+    if segmentation.labels.max() > np.iinfo(np.uint16).max:
+        raise ValueError("more than 65535 segments do not fit a 16-bit label PNG")
+    files = {}
+    geometry = _segment_geometry(segmentation) if ply or glb else None
+    if ply:
+        for s in segmentation.segments:
+            if geometry[s.id] is not None:
+                files[segment_name(s)] = (folder / f"{segment_name(s)}.ply", geometry[s.id].export(file_type="ply"))
+    if glb:
+        files["glb"] = (folder / "scene.glb", _build_scene(segmentation, geometry).export(file_type="glb"))
+    files["labels"] = (folder / "labels.png", segmentation.labels.astype(np.uint16))
+    files["overlay"] = (folder / "overlay.png", segmentation.overlay())
+    files["summary"] = (folder / "segments.json", segmentation.to_dict())
+
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        with atomic_paths([path for path, _ in files.values()]) as tmps:
+            for tmp, (name, (_, data)) in zip(tmps, files.items()):
+                if name == "summary":
+                    _save_json(tmp, data)
+                elif name in ("labels", "overlay"):
+                    _save_png(tmp, data)
+                else:
+                    tmp.write_bytes(data)
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+    if ply:
+        written = {path.name for path, _ in files.values()}
+        for stale in folder.iterdir():
+            if _SEGMENT_FILE.fullmatch(stale.name) and stale.name not in written:
+                stale.unlink()
+    return {name: path for name, (path, _) in files.items()}
 
 
 def save_images(segmentation, folder) -> dict:
     """Write ``labels.png`` (uint16 segment ids), ``overlay.png`` and ``segments.json`` into ``folder``."""
-    folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise ValueError(f"output folder {str(folder)!r} is occupied by a file")
-    folder.mkdir(parents=True, exist_ok=True)
-    if segmentation.labels.max() > np.iinfo(np.uint16).max:
-        raise ValueError("more than 65535 segments do not fit a 16-bit label PNG")
-    return {
-        "labels": write_png(folder / "labels.png", segmentation.labels.astype(np.uint16)),
-        "overlay": write_png(folder / "overlay.png", segmentation.overlay()),
-        "summary": write_json(folder / "segments.json", segmentation.to_dict()),
-    }
+    return write_outputs(segmentation, folder)
+
+
+def export_segmentation(segmentation, path, format: str | None = None):
+    """Write a segmentation as a GLB scene or a folder of PLY files.
+
+    Parameters
+    ----------
+    segmentation : Segmentation
+    path : str or path-like
+        A ``.glb`` file, or the folder of a PLY export.
+    format : {"glb", "ply"}, optional
+        ``"glb"``: :func:`write_glb` (the folder must exist). ``"ply"``: :func:`write_outputs` with
+        one PLY per segment, plus the label image, the overlay and the JSON summary. Inferred from
+        a ``.glb`` suffix; required otherwise.
+
+    Returns
+    -------
+    Path or dict of str to Path
+        The GLB file, or every file of the PLY export.
+    """
+    if format is None:
+        if Path(path).suffix.lower() != ".glb":
+            raise ValueError(f"cannot tell the export format of {os.fspath(path)!r}: pass format='glb' or format='ply'")
+        format = "glb"
+    if format not in FORMATS:
+        raise ValueError(f"unknown export format {format!r}: expected one of {', '.join(FORMATS)}")
+    if format == "glb":
+        return write_glb(segmentation, path)
+    return write_outputs(segmentation, path, ply=True)

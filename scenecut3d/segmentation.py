@@ -7,6 +7,7 @@ into one surface (a floor split by chairs is one segment), every other selected 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -17,7 +18,7 @@ from .frame import Frame
 from .hierarchy import Hierarchy
 from .treecut import Cut
 
-__all__ = ["Segment", "Segmentation", "assemble_segmentation"]
+__all__ = ["Segment", "Segmentation", "SegmentClouds", "assemble_segmentation"]
 
 
 @dataclass(eq=False)
@@ -155,6 +156,148 @@ class Segmentation:
                 "n_planes": len(self.planes), "n_objects": len(self.objects),
                 "timings_s": dict(self.timings), "segments": [s.to_dict() for s in self.segments]}
 
+    def point_clouds(self, kind: str | None = None) -> "SegmentClouds":
+        """One coloured ``open3d.geometry.PointCloud`` per segment, in camera coordinates (metres).
+
+        Parameters
+        ----------
+        kind : {"plane", "object"}, optional
+            Only segments of this kind; all segments by default.
+
+        Returns
+        -------
+        SegmentClouds
+            ``clouds[id]``: the segment's valid points, in the order of :attr:`Segment.indices`;
+            ``pixels[id]``: (M, 2) int64 ``(row, column)`` of every point's pixel, so point ``i``
+            of ``clouds[id]`` is ``frame.xyz[pixels[id][i, 0], pixels[id][i, 1]]``.
+        """
+        import open3d as o3d
+
+        xyz = self.frame.xyz.reshape(-1, 3)
+        rgb = self.frame.color.reshape(-1, 3)
+        w = self.labels.shape[1]
+        clouds, pixels = {}, {}
+        for s in self._of_kind(kind):
+            cloud = o3d.geometry.PointCloud()
+            cloud.points = o3d.utility.Vector3dVector(xyz[s.indices].astype(np.float64))
+            cloud.colors = o3d.utility.Vector3dVector(rgb[s.indices].astype(np.float64) / 255.0)
+            clouds[s.id] = cloud
+            pixels[s.id] = np.stack(np.divmod(s.indices, w), axis=1)
+        return SegmentClouds(clouds, pixels)
+
+    def plane_meshes(self) -> dict:
+        """One ``trimesh.Trimesh`` per planar segment, lying on its fitted plane.
+
+        Every pixel of the segment (in :attr:`labels`, with or without depth) becomes the vertex
+        where its ray ``((u - cx) / fx, (v - cy) / fy, 1)`` meets :attr:`Segment.plane`, coloured
+        with the pixel's colour. Grid cells with all four corners in the segment become two
+        triangles, cells with three corners one, so what occludes the plane stays a hole. Pixels
+        whose ray meets the plane behind the camera, at a grazing angle, or more than 1.25 times
+        beyond the segment's farthest measured point (depthless pixels near the horizon) are left
+        out. Triangles face the camera (their normals agree with the plane's).
+
+        Returns
+        -------
+        dict of int to trimesh.Trimesh
+            Keyed by segment id, in camera coordinates (metres); a mesh without faces when no grid
+            cell of the segment qualifies.
+        """
+        k = self.frame.intrinsics
+        h, w = self.labels.shape
+        planes = np.zeros((len(self.segments) + 1, 4))
+        far = np.zeros(len(self.segments) + 1)
+        depth = self.frame.depth.ravel()
+        for s in self.planes:
+            planes[s.id] = s.plane
+            if s.point_count:
+                far[s.id] = _PLANE_MESH_REACH * float(np.max(depth[s.indices]))
+        rays = np.empty((h, w, 3))
+        rays[:, :, 0] = (np.arange(w) - k.cx) / k.fx
+        rays[:, :, 1] = ((np.arange(h) - k.cy) / k.fy)[:, None]
+        rays[:, :, 2] = 1.0
+        rays = rays.reshape(-1, 3)
+        flat = self.labels.ravel()
+        plane = planes[flat]
+        facing = np.einsum("ij,ij->i", rays, plane[:, :3])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # Ray-plane intersection depth; unit normal, so cos(angle to the ray) = -facing / |ray|.
+            z = -plane[:, 3] / facing
+            usable = (-facing > _MIN_RAY_COSINE * np.linalg.norm(rays, axis=1)) & (z > 0) & (z <= far[flat])
+        triangles, tri_labels = _grid_triangles(self.labels, usable.reshape(h, w))
+        points = rays * np.where(usable, z, 0.0)[:, None]
+        return self._meshes(self.planes, triangles, tri_labels, points)
+
+    def object_meshes(self, slope_limit: float = 10.0) -> dict:
+        """The visible surface of each object, triangulated on the organized grid.
+
+        Grid cells whose corners are valid points of the same object become triangles (two for
+        four corners, one for three); a triangle is dropped when one of its edges jumps in depth
+        by more than ``slope_limit · z · s``, ``z`` the nearer endpoint's depth and
+        ``s = hypot(Δu / fx, Δv / fy)`` the edge's angular length, so silhouettes are not bridged
+        to what lies behind them.
+
+        Parameters
+        ----------
+        slope_limit : float
+            Tangent of the steepest angle between a surface and the image plane that is still
+            triangulated: 10 (the default) keeps surfaces up to 84° away from facing the camera,
+            and the axial noise of Kinect-type sensors (1–3 cm at 2–4 m) between neighbours.
+
+        Returns
+        -------
+        dict of int to trimesh.Trimesh
+            Keyed by segment id; vertices are the measured points (camera coordinates, metres)
+            with their pixels' colours; a mesh without faces when nothing qualifies.
+        """
+        if isinstance(slope_limit, bool) or not isinstance(slope_limit, (int, float, np.integer, np.floating)):
+            raise TypeError(f"slope_limit must be a number, got {slope_limit!r}")
+        if not np.isfinite(slope_limit) or slope_limit <= 0:
+            raise ValueError(f"slope_limit must be a positive number, got {slope_limit}")
+        k = self.frame.intrinsics
+        w = self.labels.shape[1]
+        usable = self.frame.valid & (self.kind_image() == 2)
+        triangles, tri_labels = _grid_triangles(self.labels, usable)
+        z = self.frame.depth.ravel().astype(np.float64)
+        keep = np.ones(len(triangles), dtype=bool)
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            p, q = triangles[:, a], triangles[:, b]
+            step = np.hypot((p % w - q % w) / k.fx, (p // w - q // w) / k.fy)
+            keep &= np.abs(z[p] - z[q]) <= slope_limit * np.minimum(z[p], z[q]) * step
+        points = self.frame.xyz.reshape(-1, 3).astype(np.float64)
+        return self._meshes(self.objects, triangles[keep], tri_labels[keep], points)
+
+    def export(self, path, format: str | None = None):
+        """Write the segmentation to disk; see :func:`scenecut3d.export.export_segmentation`.
+
+        ``seg.export("scene.glb")`` writes a glTF binary scene with one node per segment;
+        ``seg.export("segments/", format="ply")`` one PLY per segment plus the label image, the
+        overlay and the JSON summary.
+        """
+        from .export import export_segmentation
+
+        return export_segmentation(self, path, format)
+
+    def _of_kind(self, kind: str | None) -> list:
+        if kind is None:
+            return list(self.segments)
+        if kind not in ("plane", "object"):
+            raise ValueError(f"kind must be 'plane', 'object' or None, got {kind!r}")
+        return [s for s in self.segments if s.kind == kind]
+
+    def _meshes(self, segments, triangles, tri_labels, points) -> dict:
+        """Split grid triangles by segment into ``trimesh.Trimesh`` with per-vertex colours."""
+        import trimesh
+
+        rgba = np.concatenate([self.frame.color.reshape(-1, 3), np.full((self.labels.size, 1), 255, np.uint8)], axis=1)
+        order = np.argsort(tri_labels, kind="stable")
+        bounds = np.searchsorted(tri_labels[order], [[s.id, s.id + 1] for s in segments]) if segments else []
+        meshes = {}
+        for s, (lo, hi) in zip(segments, bounds):
+            pixel, faces = np.unique(triangles[order[lo:hi]], return_inverse=True)
+            meshes[s.id] = trimesh.Trimesh(vertices=points[pixel], faces=faces.reshape(-1, 3),
+                                           vertex_colors=rgba[pixel], process=False)
+        return meshes
+
 
 def segment_palette(n: int) -> np.ndarray:
     """(n, 3) uint8 distinct colours (golden-ratio hues), entry 0 black."""
@@ -164,6 +307,50 @@ def segment_palette(n: int) -> np.ndarray:
     colors = np.array([colorsys.hsv_to_rgb(h, 0.85, 0.95) for h in hues]) * 255
     colors[0] = 0
     return colors.astype(np.uint8)
+
+
+# Plane-mesh vertices whose ray meets the plane at less than ~2.9° are dropped as grazing, and
+# those beyond 1.25 times the segment's farthest measured depth as extrapolated too far.
+_MIN_RAY_COSINE = 0.05
+_PLANE_MESH_REACH = 1.25
+
+
+class SegmentClouds(NamedTuple):
+    """What :meth:`Segmentation.point_clouds` returns: clouds and the pixel of every point, by segment id."""
+
+    clouds: dict
+    pixels: dict
+
+
+def _grid_triangles(labels: np.ndarray, usable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles of the organized grid whose three corners are usable pixels of one label.
+
+    A cell with corners ``a = (v, u)``, ``b = (v + 1, u)``, ``c = (v, u + 1)``, ``d = (v + 1, u + 1)``
+    gives ``(a, b, c)`` and ``(c, b, d)`` when all four share a label, or the one triangle of the
+    three that do. Every triangle winds counter-clockwise as seen in the image, i.e. faces the camera.
+
+    Returns
+    -------
+    triangles : (T, 3) int64
+        Flat pixel indices ``v * W + u``.
+    labels : (T,) int
+        The label of each triangle.
+    """
+    h, w = labels.shape
+    lab = np.where(usable, labels, 0)
+    idx = np.arange(h * w, dtype=np.int64).reshape(h, w)
+    a, b, c, d = lab[:-1, :-1], lab[1:, :-1], lab[:-1, 1:], lab[1:, 1:]
+    ia, ib, ic, id_ = idx[:-1, :-1], idx[1:, :-1], idx[:-1, 1:], idx[1:, 1:]
+    abc, cbd = (a == b) & (b == c), (c == b) & (b == d)
+    cases = [
+        ((a != 0) & abc, (ia, ib, ic), a),
+        ((d != 0) & cbd, (ic, ib, id_), d),
+        ((a != 0) & (a == b) & (b == d) & (c != a), (ia, ib, id_), a),
+        ((a != 0) & (a == c) & (c == d) & (b != a), (ia, id_, ic), a),
+    ]
+    triangles = np.concatenate([np.stack([corner[mask] for corner in corners], axis=1) for mask, corners, _ in cases])
+    tri_labels = np.concatenate([label[mask] for mask, _, label in cases])
+    return triangles, tri_labels
 
 
 def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryMap, hierarchy: Hierarchy,

@@ -15,7 +15,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import open3d as o3d
 import pytest
+import trimesh
 
 from scenecut3d.cli import main
 from scenecut3d.datasets.synthetic import write_scene
@@ -63,6 +65,10 @@ def cli(tmp_path_factory, small_scene):
     Path(inputs["bad_png"]).write_bytes(b"\x89PNG\r\n\x1a\n" + b"not really a PNG" * 4)
     inputs["output_file"] = str(root / "in" / "occupied")
     Path(inputs["output_file"]).write_text("a file, not a folder")
+    # a folder of three frames, the second with a corrupt depth image
+    for stem in ("a", "b", "c"):
+        write_scene(small_scene, root / "dataset", stem)
+    (root / "dataset" / "b_depth.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 32)
 
     def segment(out, color=inputs["color"], depth=inputs["depth"], intrinsics=inputs["intrinsics"]):
         return [*CLI, "segment", "--color", color, "--depth", depth, "--intrinsics", intrinsics, "-o", str(root / out)]
@@ -73,6 +79,7 @@ def cli(tmp_path_factory, small_scene):
         "segment_help": [*CLI, "segment", "--help"],
         "demo": [*CLI, "demo", "-o", str(root / "demo")],
         "segment": segment("segmented"),
+        "batch": [*CLI, "batch", str(root / "dataset"), "-o", str(root / "batch_out")],
         "missing_depth": segment("out_missing", depth=str(root / "in" / "nowhere_depth.png")),
         "unreadable_png": segment("out_unreadable", color=inputs["bad_png"]),
         "bad_depth_scale": [*segment("out_badscale"), "--depth-scale", "abc"],
@@ -98,7 +105,8 @@ def assert_one_line_error(run, *needles):
 @pytest.mark.parametrize(("name", "expected"), [
     ("help", ["usage: scenecut3d", "demo", "segment"]),
     ("demo_help", ["usage: scenecut3d demo", "--output"]),
-    ("segment_help", ["usage: scenecut3d segment", "--color", "--depth", "--intrinsics", "--camera", "--depth-scale"]),
+    ("segment_help", ["usage: scenecut3d segment", "--color", "--depth", "--intrinsics", "--camera", "--depth-scale",
+                      "--ply", "--glb", "tum_fr1"]),
 ])
 def test_help(cli, name, expected):
     run = cli.runs[name]
@@ -119,8 +127,8 @@ def test_console_script(cli):
 # -- demo and segment ------------------------------------------------------------------------------
 
 
-def check_outputs(folder: Path, shape):
-    assert sorted(p.name for p in folder.iterdir()) == ["labels.png", "overlay.png", "segments.json"]
+def check_outputs(folder: Path, shape, extra=()):
+    assert sorted(p.name for p in folder.iterdir()) == sorted(["labels.png", "overlay.png", "segments.json", *extra])
     labels = read_image(folder / "labels.png")
     assert labels.dtype == np.uint16 and labels.shape == shape
     overlay = read_image(folder / "overlay.png")
@@ -132,11 +140,23 @@ def check_outputs(folder: Path, shape):
     return labels, summary
 
 
+def segment_files(summary):
+    return [f"{s['kind']}_{s['id']:03d}.ply" for s in summary["segments"] if s["point_count"]]
+
+
 def test_demo(cli):
     run = cli.runs["demo"]
     assert run.returncode == 0, run
-    labels, summary = check_outputs(cli.root / "demo", (480, 640))
+    summary = json.loads((cli.root / "demo" / "segments.json").read_text(encoding="utf-8"))
+    labels, summary = check_outputs(cli.root / "demo", (480, 640), ["scene.glb", *segment_files(summary)])
     assert summary["n_planes"] >= 2 and summary["n_objects"] >= 2
+    scene = trimesh.load(cli.root / "demo" / "scene.glb")
+    assert set(scene.graph.nodes_geometry) == {f"{s['kind']}_{s['id']:03d}" for s in summary["segments"] if s["point_count"]}
+    for s in summary["segments"]:
+        if s["kind"] == "plane":
+            mesh = o3d.io.read_triangle_mesh(str(cli.root / "demo" / f"plane_{s['id']:03d}.ply"))
+            assert np.abs(np.asarray(mesh.vertices) @ s["plane"][:3] + s["plane"][3]).max() < 1e-3
+    assert f"wrote {len(segment_files(summary))} segment PLY files" in run.stdout
     assert "SSC" in run.stdout
     assert f"{summary['n_planes']} planes, {summary['n_objects']} objects in a 640×480 frame" in run.stdout
 
@@ -147,6 +167,86 @@ def test_segment_files(cli, small_scene):
     labels, summary = check_outputs(cli.root / "segmented", small_scene.depth.shape)
     assert summary["intrinsics"] == small_scene.intrinsics.to_dict()
     assert "wrote labels" in run.stdout
+
+
+def test_segment_every_format(cli, small_scene, tmp_path, capsys):
+    out = tmp_path / "segmented_all"
+    assert main([*segment_args(cli, out), "--ply", "--glb"]) == 0
+    summary = json.loads((out / "segments.json").read_text(encoding="utf-8"))
+    assert f"wrote {len(segment_files(summary))} segment PLY files" in capsys.readouterr().out
+    labels, _ = check_outputs(out, small_scene.depth.shape, ["scene.glb", *segment_files(summary)])
+    ids, counts = np.unique(labels, return_counts=True)
+    pixels = dict(zip(ids.tolist(), counts.tolist()))
+    for s in summary["segments"]:
+        assert s["pixel_count"] == pixels.get(s["id"], 0)
+        path = out / f"{s['kind']}_{s['id']:03d}.ply"
+        if s["point_count"]:
+            geometry = trimesh.load(path)
+            count = len(geometry.vertices)
+            # a plane mesh has a vertex per pixel at most, an object mesh or cloud one per point
+            assert 0 < count <= (s["pixel_count"] if s["kind"] == "plane" else s["point_count"])
+
+
+# -- batch -----------------------------------------------------------------------------------------
+
+
+def test_batch_goes_on_after_a_corrupt_frame(cli, small_scene):
+    run = cli.runs["batch"]
+    assert run.returncode == 3, run
+    out = cli.root / "batch_out"
+    assert sorted(p.name for p in out.iterdir()) == ["a", "batch_summary.json", "c"]
+    for frame in ("a", "c"):
+        check_outputs(out / frame, small_scene.depth.shape)
+    assert "scenecut3d batch: frame b failed:" in run.stderr and "b_depth.png" in run.stderr
+    assert "Traceback" not in run.stderr and "segmenting" not in run.stderr  # no progress bar without a terminal
+    assert "3 frames: 2 segmented, 0 already done, 1 failed" in run.stdout
+    summary = json.loads((out / "batch_summary.json").read_text(encoding="utf-8"))
+    assert [(r["id"], r["status"]) for r in summary["results"]] == [("a", "done"), ("b", "failed"), ("c", "done")]
+
+
+def test_batch_help(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["batch", "--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    for text in ["usage: scenecut3d batch", "dataset", "--output", "--workers", "--progress", "--camera", "tum_fr3",
+                 "rgb.txt", "trajectory.log", "3 (batch)"]:
+        assert text in out
+
+
+@pytest.mark.parametrize(("dataset", "extra", "needle"), [
+    ("nowhere", [], "nowhere"),
+    ("empty", [], "empty"),
+    ("dataset", ["--workers", "0"], "workers"),
+    ("dataset", ["--depth-scale", "-1"], "depth_scale"),
+    ("dataset", ["--camera", "tum_fr1", "--intrinsics", "k.json"], "not allowed with"),
+])
+def test_batch_bad_dataset_or_options(cli, tmp_path, capsys, dataset, extra, needle):
+    (tmp_path / "empty").mkdir()
+    root = tmp_path if dataset != "dataset" else cli.root
+    argv = ["batch", str(root / dataset), "-o", str(tmp_path / "out"), *extra]
+    if needle == "not allowed with":
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        code, err = exit_info.value.code, capsys.readouterr().err
+    else:
+        code, err = run_main(argv, capsys)
+        assert err.count("\n") == 1
+    assert code == 2 and needle in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_batch_progress_and_resume(cli, tmp_path, capsys):
+    out = tmp_path / "out"
+    (tmp_path / "data").mkdir()
+    for stem in ("a", "c"):
+        for suffix in ("_color.png", "_depth.png", ".json"):
+            shutil.copy(cli.root / "dataset" / f"{stem}{suffix}", tmp_path / "data")
+    assert main(["batch", str(tmp_path / "data"), "-o", str(out), "--progress", "--max-frames", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "frame/s" in captured.err and "1/1" in captured.err
+    assert main(["batch", str(tmp_path / "data"), "-o", str(out)]) == 0
+    assert "2 frames: 1 segmented, 1 already done, 0 failed" in capsys.readouterr().out
 
 
 # -- errors ----------------------------------------------------------------------------------------

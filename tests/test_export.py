@@ -1,16 +1,20 @@
-"""Export stage (scenecut3d.export): PNG/JSON writers, atomic replacement, save_images."""
+"""Export stage (scenecut3d.export): PNG/JSON/PLY/GLB writers, atomic replacement, save_images."""
 
 from __future__ import annotations
 
 import json
 import os
+import struct
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import open3d as o3d
 import pytest
+import trimesh
 from PIL import Image
 
-from scenecut3d.export import atomic_path, save_images, write_json, write_png
+from scenecut3d.export import atomic_path, save_images, segment_name, write_json, write_outputs, write_png
 from scenecut3d.frame import read_image
 
 
@@ -191,3 +195,184 @@ def test_save_images_refuses_more_than_16_bit_labels(tmp_path):
     with pytest.raises(ValueError, match="65535"):
         save_images(too_many, tmp_path)
     assert listing(tmp_path) == []
+
+
+# -- GLB and PLY exports of a real segmentation ----------------------------------------------------
+
+
+def glb_json(path):
+    """The JSON chunk of a binary glTF file."""
+    data = path.read_bytes()
+    magic, version, length = struct.unpack("<4sII", data[:12])
+    assert (magic, version, length) == (b"glTF", 2, len(data))
+    chunk_length, chunk_type = struct.unpack("<I4s", data[12:20])
+    assert chunk_type == b"JSON"
+    return json.loads(data[20:20 + chunk_length])
+
+
+def test_glb_has_one_named_node_per_segment(tmp_path, small_segmentation):
+    seg = small_segmentation
+    path = seg.export(tmp_path / "scene.glb")
+    assert path == tmp_path / "scene.glb" and listing(tmp_path) == ["scene.glb"]
+    names = {segment_name(s): s for s in seg.segments}
+    assert "plane_001" in names and f"object_{seg.objects[0].id:03d}" in names
+
+    gltf = glb_json(path)
+    nodes = {n["name"]: n for n in gltf["nodes"]}
+    assert set(nodes) == set(names) | {"camera_frame"}
+    np.testing.assert_allclose(np.reshape(nodes["camera_frame"]["matrix"], (4, 4)).T, np.diag([1, -1, -1, 1]))
+    for name, s in names.items():
+        extras = nodes[name]["extras"]
+        assert extras["kind"] == s.kind and extras["id"] == s.id and extras["pixel_count"] == s.pixel_count
+        if s.kind == "plane":
+            np.testing.assert_allclose(extras["plane"], s.plane)
+            assert extras["area_m2"] == pytest.approx(s.area)
+        else:
+            assert "plane" not in extras
+    assert gltf["scenes"][0]["extras"]["intrinsics"] == seg.frame.intrinsics.to_dict()
+
+    scene = trimesh.load(path)
+    assert isinstance(scene, trimesh.Scene)
+    assert set(scene.graph.nodes_geometry) == set(names)
+    for s in seg.planes:
+        transform, geometry_name = scene.graph[segment_name(s)]
+        mesh = scene.geometry[geometry_name]
+        assert isinstance(mesh, trimesh.Trimesh) and len(mesh.faces)
+        # vertex data in the camera frame, placed in the scene by the glTF axis flip
+        np.testing.assert_allclose(transform, np.diag([1.0, -1.0, -1.0, 1.0]))
+        assert np.abs(mesh.vertices @ s.plane[:3] + s.plane[3]).max() < 1e-3
+        assert (mesh.vertices[:, 2] > 0).all()
+        np.testing.assert_array_equal(mesh.visual.vertex_colors.shape, (len(mesh.vertices), 4))
+
+
+def test_glb_opens_in_open3d(tmp_path, small_segmentation):
+    seg = small_segmentation
+    path = seg.export(tmp_path / "scene.glb", format="glb")
+    mesh = o3d.io.read_triangle_mesh(str(path))
+    meshes = {**seg.plane_meshes(), **seg.object_meshes()}
+    assert len(mesh.triangles) == sum(len(m.faces) for m in meshes.values()) > 0
+    assert mesh.has_vertex_colors()
+
+
+def test_ply_export_writes_every_segment_and_the_images(tmp_path, small_segmentation):
+    seg = small_segmentation
+    folder = tmp_path / "segments"
+    paths = seg.export(folder, format="ply")
+    with_points = [s for s in seg.segments if s.point_count]
+    expected = sorted([f"{segment_name(s)}.ply" for s in with_points] + ["labels.png", "overlay.png", "segments.json"])
+    assert listing(folder) == expected
+    assert set(paths) == {segment_name(s) for s in with_points} | {"labels", "overlay", "summary"}
+
+    np.testing.assert_array_equal(read_image(folder / "labels.png"), seg.labels)
+    assert read_image(folder / "labels.png").dtype == np.uint16
+    np.testing.assert_array_equal(read_image(folder / "overlay.png"), seg.overlay())
+    assert json.loads((folder / "segments.json").read_text(encoding="utf-8")) == json.loads(json.dumps(seg.to_dict()))
+
+    object_meshes = seg.object_meshes()
+    for s in with_points:
+        path = folder / f"{segment_name(s)}.ply"
+        loaded = trimesh.load(path)
+        if s.kind == "plane":
+            mesh = o3d.io.read_triangle_mesh(str(path))
+            vertices = np.asarray(mesh.vertices)
+            assert len(mesh.triangles) > 0 and mesh.has_vertex_colors()
+            assert np.abs(vertices @ s.plane[:3] + s.plane[3]).max() < 1e-3
+            assert len(vertices) <= s.pixel_count
+        elif len(object_meshes[s.id].faces):
+            assert isinstance(loaded, trimesh.Trimesh)
+            assert len(loaded.faces) == len(object_meshes[s.id].faces)
+            assert len(loaded.vertices) <= s.point_count
+        else:
+            cloud = o3d.io.read_point_cloud(str(path))
+            assert len(cloud.points) == s.point_count and cloud.has_colors()
+            np.testing.assert_allclose(np.asarray(cloud.points), seg.frame.xyz.reshape(-1, 3)[s.indices], atol=1e-6)
+
+
+def test_segments_without_faces_are_written_as_points(tmp_path, small_segmentation, monkeypatch):
+    seg = small_segmentation
+    # objects without triangles become point PLYs
+    monkeypatch.setattr(type(seg), "object_meshes", lambda self: {s.id: trimesh.Trimesh() for s in self.objects})
+    seg.export(tmp_path, format="ply")
+    for s in seg.objects:
+        if s.point_count:
+            cloud = o3d.io.read_point_cloud(str(tmp_path / f"{segment_name(s)}.ply"))
+            assert len(cloud.points) == s.point_count
+            assert len(o3d.io.read_triangle_mesh(str(tmp_path / f"{segment_name(s)}.ply")).triangles) == 0
+
+
+def test_write_outputs_renames_segments_json_last(tmp_path, small_segmentation, monkeypatch):
+    renamed = []
+    real_replace = os.replace
+
+    def replace(src, dst):
+        renamed.append(Path(dst).name)
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    write_outputs(small_segmentation, tmp_path, ply=True, glb=True)
+    assert renamed[-1] == "segments.json" and "scene.glb" in renamed
+    assert sorted(renamed) == listing(tmp_path)
+
+
+def test_failed_ply_export_leaves_nothing(tmp_path, small_segmentation, monkeypatch):
+    calls = []
+    real_export = trimesh.Trimesh.export
+
+    def export(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise OSError("disk full")
+        return real_export(self, *args, **kwargs)
+
+    monkeypatch.setattr(trimesh.Trimesh, "export", export)
+    with pytest.raises(OSError, match="disk full"):
+        small_segmentation.export(tmp_path / "new", format="ply")
+    assert listing(tmp_path) == []  # not even the folder
+
+
+def test_failed_export_keeps_a_finished_folder(tmp_path, small_segmentation, monkeypatch):
+    folder = tmp_path / "out"
+    write_outputs(small_segmentation, folder)
+    before = {name: (folder / name).read_bytes() for name in listing(folder)}
+
+    def save(self, fp, *args, **kwargs):
+        with open(fp, "wb") as f:
+            f.write(b"partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(Image.Image, "save", save)  # the label PNG fails after the PLYs and the GLB are complete
+    with pytest.raises(OSError, match="disk full"):
+        write_outputs(small_segmentation, folder, ply=True, glb=True)
+    assert {name: (folder / name).read_bytes() for name in listing(folder)} == before
+
+
+def test_failed_glb_export_leaves_nothing(tmp_path, small_segmentation, monkeypatch):
+    def export(self, *args, **kwargs):
+        raise RuntimeError("exporter crashed")
+
+    monkeypatch.setattr(trimesh.Scene, "export", export)
+    with pytest.raises(RuntimeError, match="exporter crashed"):
+        small_segmentation.export(tmp_path / "scene.glb")
+    assert listing(tmp_path) == []
+
+
+def test_export_rejects_bad_targets(tmp_path, small_segmentation):
+    seg = small_segmentation
+    with pytest.raises(ValueError, match="format"):
+        seg.export(tmp_path / "scene.obj")
+    with pytest.raises(ValueError, match="unknown export format 'obj'"):
+        seg.export(tmp_path / "out", format="obj")
+    with pytest.raises(ValueError, match="does not exist"):
+        seg.export(tmp_path / "missing" / "scene.glb")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ValueError, match="occupied"):
+        seg.export(tmp_path / "file", format="ply")
+    assert listing(tmp_path) == ["file"]
+
+
+def test_a_new_ply_export_replaces_the_segment_files_of_an_old_one(tmp_path, small_segmentation):
+    (tmp_path / "object_999.ply").write_bytes(b"from an earlier export")
+    (tmp_path / "notes.ply").write_bytes(b"the user's")
+    small_segmentation.export(tmp_path, format="ply")
+    names = listing(tmp_path)
+    assert "object_999.ply" not in names and "notes.ply" in names and "plane_001.ply" in names

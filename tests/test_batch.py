@@ -1,0 +1,256 @@
+"""Dataset readers (scenecut3d.datasets.sequences) and batch segmentation (scenecut3d.batch).
+
+Every dataset is written by the test from the generated 320×240 scene, in the layout of the
+reader under test.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import pytest
+from PIL import Image
+
+from scenecut3d.batch import SUMMARY_FILE, segment_dataset, segment_frame
+from scenecut3d.datasets.sequences import (CAMERAS, associate, open_dataset, read_folder, read_icl, read_trajectory_log,
+                                           read_tum)
+from scenecut3d.datasets.synthetic import write_scene
+from scenecut3d.frame import read_image
+
+
+def listing(folder):
+    return sorted(os.listdir(folder))
+
+
+def assert_depth(frame, scene, atol):
+    """The frame's depth (metres, NaN invalid) is the scene's (0 invalid) within ``atol``."""
+    valid = scene.depth > 0
+    np.testing.assert_array_equal(frame.valid, valid)
+    np.testing.assert_allclose(frame.depth[valid], scene.depth[valid], atol=atol)
+
+
+def depth_png(scene, scale):
+    return np.clip(np.round(np.nan_to_num(scene.depth.astype(np.float64)) * scale), 0, 65535).astype(np.uint16)
+
+
+def rotation(angle, axis):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    return o3d.geometry.get_rotation_matrix_from_axis_angle(axis * angle)
+
+
+@pytest.fixture(scope="module")
+def pairs(tmp_path_factory, small_scene):
+    """A folder of three write_scene frames (sidecars, no intrinsics.json)."""
+    root = tmp_path_factory.mktemp("pairs")
+    for stem in ("f1", "f2", "f10"):
+        write_scene(small_scene, root, stem)
+    return root
+
+
+# -- readers ---------------------------------------------------------------------------------------
+
+
+def test_folder_of_pairs(pairs, small_scene):
+    seq = open_dataset(pairs)
+    assert seq.kind == "folder" and [f.id for f in seq] == ["f1", "f2", "f10"]  # natural order
+    assert seq.poses is None
+    frame = seq[0].load()  # intrinsics and depth scale from the f1.json sidecar
+    assert frame.intrinsics == small_scene.intrinsics
+    assert_depth(frame, small_scene, 5e-4)
+
+
+def test_folder_intrinsics_override_sidecars(tmp_path, small_scene):
+    write_scene(small_scene, tmp_path, "a")
+    (tmp_path / "a.json").unlink()
+    with pytest.raises(ValueError, match="640×480"):  # no camera: PrimeSense, which is 640×480
+        read_folder(tmp_path)[0].load()
+    (tmp_path / "intrinsics.json").write_text(json.dumps(small_scene.intrinsics.to_dict()))
+    assert read_folder(tmp_path)[0].load().intrinsics == small_scene.intrinsics
+
+
+def write_icl(root: Path, scene, poses, color_ext=".jpg"):
+    (root / "rgb").mkdir(parents=True)
+    (root / "depth").mkdir()
+    for k in range(len(poses)):
+        Image.fromarray(scene.color).save(root / "rgb" / f"{k:05d}{color_ext}")
+        Image.fromarray(depth_png(scene, 1000)).save(root / "depth" / f"{k:05d}.png")
+    (root / "intrinsics.json").write_text(json.dumps(scene.intrinsics.to_dict()))
+    trajectory = o3d.camera.PinholeCameraTrajectory()
+    parameters = []
+    for pose in poses:
+        p = o3d.camera.PinholeCameraParameters()
+        p.intrinsic = scene.intrinsics.to_open3d()
+        p.extrinsic = np.linalg.inv(pose)
+        parameters.append(p)
+    trajectory.parameters = parameters
+    assert o3d.io.write_pinhole_camera_trajectory(str(root / "trajectory.log"), trajectory)
+
+
+def test_icl_folder_with_an_open3d_trajectory(tmp_path, small_scene):
+    poses = []
+    for k in range(3):
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = rotation(0.1 * k, [0, 1, 0.2]), [0.1 * k, -0.05 * k, 0.02]
+        poses.append(pose)
+    write_icl(tmp_path, small_scene, poses)
+    np.testing.assert_allclose(read_trajectory_log(tmp_path / "trajectory.log"), poses, atol=1e-6)
+    seq = open_dataset(tmp_path)
+    assert seq.kind == "icl" and [f.id for f in seq] == ["00000", "00001", "00002"]
+    np.testing.assert_allclose(seq.poses, poses, atol=1e-6)
+    frame = seq[2].load()
+    assert frame.intrinsics == small_scene.intrinsics
+    assert_depth(frame, small_scene, 5e-4)
+
+    (tmp_path / "depth" / "00002.png").unlink()
+    with pytest.raises(ValueError, match="3 poses for 2 frames"):
+        read_icl(tmp_path)
+
+
+def test_tum_sequence(tmp_path, small_scene):
+    root = tmp_path / "rgbd_dataset_freiburg2_desk"
+    (root / "rgb").mkdir(parents=True)
+    (root / "depth").mkdir()
+    rgb_t = [10.0, 10.033, 10.066, 10.5]
+    depth_t = [10.006, 10.031, 10.09, 10.2]  # 10.066 ↔ 10.09 is 0.024 s apart: no pair; 10.5 has none
+    for t in rgb_t:
+        Image.fromarray(small_scene.color).save(root / "rgb" / f"{t:.6f}.png")
+    for t in depth_t:
+        Image.fromarray(depth_png(small_scene, 5000)).save(root / "depth" / f"{t:.6f}.png")
+    header = "# color images\n# file: 'rgbd_dataset_freiburg2_desk.bag'\n# timestamp filename\n"
+    (root / "rgb.txt").write_text(header + "".join(f"{t:.6f} rgb/{t:.6f}.png\n" for t in rgb_t))
+    (root / "depth.txt").write_text(header + "".join(f"{t:.6f} depth/{t:.6f}.png\n" for t in depth_t))
+    quat = [0.0, np.sin(0.25), 0.0, np.cos(0.25)]  # qx qy qz qw: 0.5 rad about y
+    (root / "groundtruth.txt").write_text("# timestamp tx ty tz qx qy qz qw\n"
+                                          + "".join(f"{9.99 + 0.01 * k:.4f} 1.0 2.0 3.0 {' '.join(map(str, quat))}\n"
+                                                    for k in range(3)))
+    seq = open_dataset(root, intrinsics=small_scene.intrinsics)
+    assert seq.kind == "tum"
+    assert [f.id for f in seq] == ["10.000000", "10.033000"]
+    assert [f.depth.name for f in seq] == ["10.006000.png", "10.031000.png"]
+    assert seq[0].depth_scale == 5000
+    expected = np.eye(4)
+    expected[:3, :3], expected[:3, 3] = rotation(0.5, [0, 1, 0]), [1, 2, 3]
+    np.testing.assert_allclose(seq[0].pose, expected, atol=1e-12)
+    assert seq[1].pose is None  # the ground truth ends at 10.01 s
+    assert_depth(seq[1].load(), small_scene, 1e-4)
+
+    # the camera from the folder name, TUM's published fr2 calibration
+    assert read_tum(root)[0].intrinsics == CAMERAS["tum_fr2"]
+    renamed = root.rename(tmp_path / "my_sequence")
+    with pytest.raises(ValueError, match="tum_fr1"):
+        read_tum(renamed)
+    assert read_tum(renamed, camera="tum_fr3")[0].intrinsics == CAMERAS["tum_fr3"]
+
+
+def test_associate_matches_tums_associate_py():
+    rng = np.random.default_rng(3)
+    first, second = np.sort(rng.uniform(0, 10, 400)), np.sort(rng.uniform(0, 10, 350))
+    # associate.py: every pair closer than max_difference, closest first, each stamp used once
+    candidates = sorted((abs(a - b), a, b) for a in first for b in second if abs(a - b) < 0.02)
+    free_a, free_b, expected = set(first), set(second), []
+    for _, a, b in candidates:
+        if a in free_a and b in free_b:
+            free_a.remove(a)
+            free_b.remove(b)
+            expected.append((a, b))
+    expected.sort()
+    pairs = associate(first, second, 0.02)
+    assert len(pairs) == len(expected) > 100
+    assert [(first[i], second[j]) for i, j in pairs] == expected
+    assert associate([], [1.0]).shape == (0, 2)
+
+
+@pytest.mark.parametrize("make", ["missing", "file", "empty", "bad_log", "bad_tum"])
+def test_unreadable_datasets(tmp_path, make):
+    root = tmp_path / "ds"
+    if make == "file":
+        root.write_text("x")
+    elif make != "missing":
+        root.mkdir()
+    if make == "bad_log":
+        (root / "rgb").mkdir()
+        (root / "depth").mkdir()
+        (root / "trajectory.log").write_text("0 0 1\n1 0 0 0\n0 1 0 0\n")
+    if make == "bad_tum":
+        (root / "rgb.txt").write_text("10.0 rgb/a.png\nnot-a-time rgb/b.png\n")
+        (root / "depth.txt").write_text("")
+    with pytest.raises(ValueError, match="ds"):
+        open_dataset(root, intrinsics=CAMERAS["primesense"])
+
+
+# -- batch -----------------------------------------------------------------------------------------
+
+
+def test_batch_resumes_and_reports_a_corrupt_frame(tmp_path, pairs, small_scene):
+    data = tmp_path / "data"
+    shutil.copytree(pairs, data)
+    (data / "f2_depth.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 40)  # truncated
+    out = tmp_path / "out"
+    seen = []
+    summary = segment_dataset(data, out, on_result=seen.append)
+    assert [r.id for r in summary.results] == ["f1", "f2", "f10"]
+    assert [r.status for r in summary.results] == ["done", "failed", "done"]
+    assert sorted(r.id for r in seen) == ["f1", "f10", "f2"]
+    assert not summary.ok and len(summary.done) == 2 and summary.frames_per_second > 0
+    assert "f2_depth.png" in summary.failed[0].message
+    assert "failed f2: " in summary.report() and "3 frames: 2 segmented, 0 already done, 1 failed" in summary.report()
+    assert listing(out) == [SUMMARY_FILE, "f1", "f10"]
+    assert listing(out / "f1") == ["labels.png", "overlay.png", "segments.json"]
+    labels = read_image(out / "f1" / "labels.png")
+    assert labels.shape == small_scene.depth.shape and labels.max() == summary.results[0].n_planes + summary.results[0].n_objects
+    report = json.loads((out / SUMMARY_FILE).read_text())
+    assert (report["done"], report["failed"], report["frames"]) == (2, 1, 3)
+    assert report["results"][1]["status"] == "failed" and "f2_depth.png" in report["results"][1]["message"]
+
+    # resume: finished frames are skipped; the fixed frame is segmented
+    shutil.copy(pairs / "f2_depth.png", data / "f2_depth.png")
+    stamp = (out / "f1" / "labels.png").stat().st_mtime_ns
+    again = segment_dataset(data, out)
+    assert [r.status for r in again.results] == ["skipped", "done", "skipped"] and again.ok
+    assert (out / "f1" / "labels.png").stat().st_mtime_ns == stamp
+    np.testing.assert_array_equal(read_image(out / "f2" / "labels.png"), labels)
+    # a frame whose segments.json is missing is not finished
+    (out / "f10" / "segments.json").unlink()
+    assert [r.status for r in segment_dataset(data, out).results] == ["skipped", "skipped", "done"]
+    assert [r.status for r in segment_dataset(data, out, overwrite=True, max_frames=1).results] == ["done"]
+
+
+def test_batch_with_workers_and_every_format(tmp_path, pairs):
+    out = tmp_path / "out"
+    summary = segment_dataset(pairs, out, workers=2, ply=True, glb=True, max_frames=2)
+    assert summary.ok and [r.id for r in summary.results] == ["f1", "f2"]
+    files = listing(out / "f1")
+    assert "scene.glb" in files and any(f.startswith("plane_") and f.endswith(".ply") for f in files)
+    single = segment_frame(open_dataset(pairs)[0], tmp_path, overwrite=True)
+    assert single.status == "done"
+    np.testing.assert_array_equal(read_image(tmp_path / "f1" / "labels.png"), read_image(out / "f1" / "labels.png"))
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    ({"workers": 0}, "workers"),
+    ({"workers": 1.5}, "workers"),
+    ({"max_frames": 0}, "max_frames"),
+    ({"kind": "kinect"}, "kind"),
+])
+def test_batch_rejects_bad_options(tmp_path, pairs, options, message):
+    with pytest.raises(ValueError, match=message):
+        segment_dataset(pairs, tmp_path / "out", **options)
+    assert listing(tmp_path) == []
+
+
+def test_batch_refuses_an_output_file(tmp_path, pairs):
+    (tmp_path / "out").write_text("x")
+    with pytest.raises(ValueError, match="occupied"):
+        segment_dataset(pairs, tmp_path / "out")
+
+
+def test_batch_of_a_sequence_takes_no_reader_options(tmp_path, pairs):
+    with pytest.raises(ValueError, match="not to a Sequence"):
+        segment_dataset(open_dataset(pairs), tmp_path / "out", camera="tum_fr1")
+    summary = segment_dataset(open_dataset(pairs), tmp_path / "out", max_frames=1)
+    assert [r.id for r in summary.results] == ["f1"]

@@ -1,0 +1,196 @@
+"""Segmentation outputs: point clouds, plane meshes and object meshes (scenecut3d.segmentation).
+
+Exact geometry is checked on hand-made frames (a wall with an occluder, a step), and the
+invariants on the pipeline's segmentation of the small synthetic scene.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+
+import numpy as np
+import open3d as o3d
+import pytest
+import trimesh
+
+from scenecut3d.frame import Frame, Intrinsics, backproject
+from scenecut3d.segmentation import Segment, Segmentation
+
+H, W = 30, 40
+K = Intrinsics(W, H, 50.0, 50.0, 19.5, 14.5)
+
+
+def make_segmentation(depth, labels, kinds, planes=None):
+    """A Segmentation of a hand-made frame, with only what the output methods read."""
+    depth = np.asarray(depth, dtype=np.float32)
+    rng = np.random.default_rng(0)
+    color = rng.integers(0, 256, (H, W, 3), dtype=np.uint8)
+    frame = Frame(backproject(depth, K), color, K)
+    flat, valid = labels.ravel(), frame.valid.ravel()
+    segments = []
+    for sid, kind in enumerate(kinds, start=1):
+        plane = None if planes is None or sid not in planes else np.asarray(planes[sid], dtype=float)
+        segments.append(Segment(sid, kind, int((flat == sid).sum()), np.flatnonzero((flat == sid) & valid),
+                                color[labels == sid].mean(axis=0).astype(np.uint8), plane,
+                                None if plane is None else 1.0, np.array([sid])))
+    return Segmentation(labels.astype(np.int32), segments, frame, np.full((H, W, 3), np.nan, np.float32),
+                        None, None, None, None)
+
+
+@pytest.fixture(scope="module")
+def occluded_wall():
+    """A wall at z = 2 m (segment 1) with a 5×5-pixel box at z = 1 m (segment 2) in front, and
+    three wall pixels without depth."""
+    depth = np.full((H, W), 2.0)
+    labels = np.ones((H, W), np.int32)
+    depth[10:15, 15:20], labels[10:15, 15:20] = 1.0, 2
+    depth[3, 4] = depth[20, 30] = depth[25, 8] = np.nan
+    return make_segmentation(depth, labels, ["plane", "object"], {1: [0.0, 0.0, -1.0, 2.0]})
+
+
+def pixel_of(points, k=K):
+    """(row, column) of the pixel each camera-frame point projects to."""
+    u = points[:, 0] / points[:, 2] * k.fx + k.cx
+    v = points[:, 1] / points[:, 2] * k.fy + k.cy
+    return np.rint(v).astype(int), np.rint(u).astype(int)
+
+
+# -- point clouds ----------------------------------------------------------------------------------
+
+
+def test_point_clouds_and_pixel_map(small_segmentation):
+    seg = small_segmentation
+    clouds, pixels = seg.point_clouds()
+    assert sorted(clouds) == sorted(pixels) == [s.id for s in seg.segments]
+    for s in seg.segments:
+        cloud, rc = clouds[s.id], pixels[s.id]
+        assert isinstance(cloud, o3d.geometry.PointCloud)
+        assert len(cloud.points) == s.point_count == len(rc)
+        np.testing.assert_array_equal(seg.labels[rc[:, 0], rc[:, 1]], s.id)
+        np.testing.assert_allclose(np.asarray(cloud.points), seg.frame.xyz[rc[:, 0], rc[:, 1]], atol=1e-6)
+        np.testing.assert_allclose(np.asarray(cloud.colors) * 255, seg.frame.color[rc[:, 0], rc[:, 1]], atol=1e-3)
+    assert sum(len(c.points) for c in clouds.values()) == int((seg.frame.valid & (seg.labels > 0)).sum())
+
+
+def test_point_clouds_of_one_kind(small_segmentation):
+    seg = small_segmentation
+    planes = seg.point_clouds("plane")
+    assert sorted(planes.clouds) == [s.id for s in seg.planes]
+    assert sorted(seg.point_clouds(kind="object").pixels) == [s.id for s in seg.objects]
+    with pytest.raises(ValueError, match="kind"):
+        seg.point_clouds("wall")
+
+
+# -- plane meshes ----------------------------------------------------------------------------------
+
+
+def test_plane_mesh_keeps_the_occluder_as_a_hole(occluded_wall):
+    meshes = occluded_wall.plane_meshes()
+    assert list(meshes) == [1]
+    mesh = meshes[1]
+    assert isinstance(mesh, trimesh.Trimesh)
+    # 39×29 cells; the 6×6 cells touching the 5×5 hole lose their triangles, except the four
+    # corner cells that keep three wall corners and one triangle.
+    assert len(mesh.faces) == 2 * (39 * 29 - 36) + 4
+    assert len(mesh.vertices) == H * W - 25  # every wall pixel, the three without depth too
+    np.testing.assert_allclose(mesh.vertices[:, 2], 2.0, atol=1e-12)
+    rows, cols = pixel_of(mesh.vertices)
+    assert (occluded_wall.labels[rows, cols] == 1).all()
+    # no triangle covers the box: face centroids stay out of the pixels' square [15, 19]×[10, 14]
+    u = mesh.triangles_center[:, 0] / 2.0 * K.fx + K.cx
+    v = mesh.triangles_center[:, 1] / 2.0 * K.fy + K.cy
+    assert not ((u > 14.5) & (u < 19.5) & (v > 9.5) & (v < 14.5)).any()
+    # facing the camera, and the colours are the pixels'
+    assert (mesh.face_normals[:, 2] < -0.999).all()
+    np.testing.assert_array_equal(mesh.visual.vertex_colors[:, :3], occluded_wall.frame.color[rows, cols])
+    assert mesh.area == pytest.approx((39 * 29 - 36 + 2) * (2.0 / 50.0) ** 2)
+
+
+def test_plane_meshes_lie_on_their_planes(small_segmentation):
+    seg = small_segmentation
+    meshes = seg.plane_meshes()
+    assert sorted(meshes) == [s.id for s in seg.planes] and meshes
+    for s in seg.planes:
+        mesh = meshes[s.id]
+        assert len(mesh.faces) > 0.5 * s.pixel_count
+        distance = mesh.vertices @ s.plane[:3] + s.plane[3]
+        assert np.abs(distance).max() < 1e-3
+        rows, cols = pixel_of(mesh.vertices, seg.frame.intrinsics)
+        assert (seg.labels[rows, cols] == s.id).all()
+        assert len(mesh.vertices) <= s.pixel_count
+        assert (mesh.face_normals @ s.plane[:3] > 0.99).all()
+        # the same visible surface as the segment's area (from the points' footprints)
+        assert mesh.area == pytest.approx(s.area, rel=0.15)
+
+
+# -- object meshes ---------------------------------------------------------------------------------
+
+
+def test_object_mesh_does_not_bridge_a_depth_step():
+    # one object: a 45° slope on the left (z from 1.0 m, +1/50 m per column), a step to 1.5 m on the right
+    depth = np.empty((H, W))
+    depth[:, :20] = 1.0 + np.arange(20) / 50.0
+    depth[:, 20:] = 1.5 + 0.38
+    seg = make_segmentation(depth, np.ones((H, W), np.int32), ["object"])
+    mesh = seg.object_meshes()[1]
+    assert len(mesh.faces) == 2 * 29 * (39 - 1)  # every cell but the 29 across the step
+    np.testing.assert_allclose(mesh.vertices, seg.frame.xyz.reshape(-1, 3)[np.unique(mesh.faces)], atol=0)
+    z = mesh.vertices[mesh.faces][:, :, 2]
+    assert not ((z.min(axis=1) < 1.39) & (z.max(axis=1) > 1.87)).any()
+    # a stricter limit drops the 45° slope (tan 45° = 1 > 0.5) but keeps the flat part
+    strict = make_segmentation(depth, np.ones((H, W), np.int32), ["object"]).object_meshes(slope_limit=0.5)[1]
+    assert len(strict.faces) == 2 * 29 * 19
+
+
+def test_object_meshes_skip_other_segments_and_missing_depth(occluded_wall):
+    meshes = occluded_wall.object_meshes()
+    assert list(meshes) == [2]
+    box = meshes[2]
+    assert len(box.faces) == 2 * 4 * 4 and len(box.vertices) == 25
+    np.testing.assert_allclose(box.vertices[:, 2], 1.0)
+
+
+def test_object_meshes_on_the_pipeline(small_segmentation):
+    seg = small_segmentation
+    meshes = seg.object_meshes()
+    assert sorted(meshes) == [s.id for s in seg.objects]
+    k = seg.frame.intrinsics
+    total = 0
+    for s in seg.objects:
+        mesh = meshes[s.id]
+        total += len(mesh.faces)
+        if not len(mesh.faces):
+            continue
+        rows, cols = pixel_of(mesh.vertices, k)
+        assert (seg.labels[rows, cols] == s.id).all()
+        np.testing.assert_allclose(mesh.vertices, seg.frame.xyz[rows, cols], atol=1e-6)
+        z = mesh.vertices[:, 2][mesh.edges]
+        step = np.hypot(np.diff(cols[mesh.edges], axis=1)[:, 0] / k.fx, np.diff(rows[mesh.edges], axis=1)[:, 0] / k.fy)
+        assert (np.abs(z[:, 0] - z[:, 1]) <= 10.0 * z.min(axis=1) * step + 1e-9).all()
+    assert total > 0.5 * sum(s.point_count for s in seg.objects)
+
+
+@pytest.mark.parametrize(("value", "error"), [(0, ValueError), (-1.0, ValueError), (float("nan"), ValueError),
+                                              ("10", TypeError), (True, TypeError)])
+def test_object_meshes_reject_bad_slope_limits(occluded_wall, value, error):
+    with pytest.raises(error, match="slope_limit"):
+        occluded_wall.object_meshes(slope_limit=value)
+
+
+# -- exports of segments without points ------------------------------------------------------------
+
+
+def test_a_segment_without_valid_points_is_an_empty_glb_node_and_no_ply(tmp_path):
+    depth = np.full((H, W), 2.0)
+    labels = np.ones((H, W), np.int32)
+    depth[:3, :3], labels[:3, :3] = np.nan, 2  # an object seen without depth
+    seg = make_segmentation(depth, labels, ["plane", "object"], {1: [0.0, 0.0, -1.0, 2.0]})
+    data = seg.export(tmp_path / "scene.glb").read_bytes()
+    (length,) = struct.unpack("<I", data[12:16])
+    nodes = {n["name"]: n for n in json.loads(data[20:20 + length])["nodes"]}
+    assert "mesh" in nodes["plane_001"] and "mesh" not in nodes["object_002"]
+    assert nodes["object_002"]["extras"]["point_count"] == 0
+    files = seg.export(tmp_path / "ply", format="ply")
+    assert "object_002" not in files and sorted(p.name for p in (tmp_path / "ply").iterdir()) == [
+        "labels.png", "overlay.png", "plane_001.ply", "segments.json"]
