@@ -45,7 +45,9 @@ class BoundaryMap:
 class BoundaryDetector(Protocol):
     """What the pipeline calls: ``detector(frame, normals) -> BoundaryMap``.
 
-    ``normals`` is the (H, W, 3) float32 normal map of the frame (NaN where undefined).
+    ``frame`` is the frame at the pipeline's working resolution (``SceneCutConfig.working_max_pixels``)
+    and ``normals`` its (H, W, 3) float32 normal map (NaN where undefined); the map returned must
+    have the shape of that frame.
     """
 
     def __call__(self, frame: Frame, normals: np.ndarray) -> BoundaryMap: ...
