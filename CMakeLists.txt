@@ -22,7 +22,8 @@ endforeach()
 find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
-# common: point clouds; features: normals, edges; segmentation: planes, connected components.
+# common: point clouds; features: normals, edges; segmentation: planes, connected components,
+# supervoxels and LCCP.
 find_package(PCL 1.10 REQUIRED COMPONENTS common features segmentation)
 
 pybind11_add_module(_native
@@ -30,7 +31,8 @@ pybind11_add_module(_native
     native/normals.cpp
     native/moments.cpp
     native/edges.cpp
-    native/organized_segmentation.cpp)
+    native/organized_segmentation.cpp
+    native/lccp.cpp)
 target_include_directories(_native PRIVATE ${PCL_INCLUDE_DIRS} native)
 target_compile_definitions(_native PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(_native PRIVATE -Wall -Wextra -Wno-unused-parameter)

@@ -283,11 +283,72 @@ py::tuple organized_connected_components(const py::object& xyz_obj, const py::ob
   return py::make_tuple(labels, plane_array(planes));
 }
 
+py::tuple lccp_segmentation(const py::object& xyz_obj, const py::object& rgb_obj, double voxel_resolution,
+                            double seed_resolution, double color_importance, double spatial_importance,
+                            double normal_importance, bool use_single_camera_transform, bool use_supervoxel_refinement,
+                            double concavity_tolerance_deg, double smoothness_threshold, std::int64_t min_segment_size,
+                            bool use_extended_convexity, bool use_sanity_criterion) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  auto rgb = require<std::uint8_t>(rgb_obj, "rgb", {-1, -1, 3}, "(H, W, 3)");
+  const ImageSize size = image_size(xyz, "xyz", 1);
+  same_size(rgb, "rgb", size, "xyz", "(H, W, 3)");
+  scenecut::LCCPParams params;
+  // PCL's octrees subtract float epsilon (1.2e-7) from extents before dividing by the resolution and
+  // abort on an assertion when the resolution is near it: ask for at least 1e-6.
+  params.voxel_resolution = positive(voxel_resolution, "voxel_resolution");
+  params.seed_resolution = positive(seed_resolution, "seed_resolution");
+  if (voxel_resolution < 1e-6)
+    throw py::value_error("voxel_resolution must be at least 1e-6, got " + std::to_string(voxel_resolution));
+  if (seed_resolution < voxel_resolution)
+    throw py::value_error("seed_resolution must be at least voxel_resolution, got " + std::to_string(seed_resolution) +
+                          " < " + std::to_string(voxel_resolution));
+  params.color_importance = non_negative(color_importance, "color_importance");
+  params.spatial_importance = non_negative(spatial_importance, "spatial_importance");
+  params.normal_importance = non_negative(normal_importance, "normal_importance");
+  params.use_single_camera_transform = use_single_camera_transform;
+  params.use_supervoxel_refinement = use_supervoxel_refinement;
+  params.concavity_tolerance_deg = non_negative(concavity_tolerance_deg, "concavity_tolerance_deg");
+  if (concavity_tolerance_deg > 180) throw py::value_error("concavity_tolerance_deg must be at most 180");
+  params.smoothness_threshold = non_negative(smoothness_threshold, "smoothness_threshold");
+  params.min_segment_size = as_unsigned(min_segment_size, "min_segment_size");
+  params.use_extended_convexity = use_extended_convexity;
+  params.use_sanity_criterion = use_sanity_criterion;
+
+  auto cloud = scenecut::make_rgb_cloud(xyz.data(), rgb.data(), size.height, size.width);
+  // Refuse clouds the adjacency octree cannot voxelise sensibly instead of letting PCL fail inside:
+  // points at z <= 0 under the camera transform (x/z, y/z, log z), or more than 2**24 voxels
+  // along an axis of the space the octree works in.
+  float bounds[6];
+  if (scenecut::finite_points(*cloud, false, bounds) > 0) {
+    if (use_single_camera_transform && bounds[2] <= 0)
+      throw py::value_error("use_single_camera_transform needs every valid point in front of the camera (z > 0), got z = " +
+                            std::to_string(bounds[2]));
+    if (use_single_camera_transform) scenecut::finite_points(*cloud, true, bounds);
+    for (int k = 0; k < 3; ++k) {
+      const double extent = static_cast<double>(bounds[3 + k]) - bounds[k];
+      if (!(extent / voxel_resolution <= double(1 << 24)))
+        throw py::value_error("the cloud spans " + std::to_string(extent) + (use_single_camera_transform ? "" : " m") +
+                              " along an axis" + (use_single_camera_transform ? " (x/z, y/z or log z)" : "") +
+                              ": more than 2**24 voxels of " + std::to_string(voxel_resolution) +
+                              "; increase voxel_resolution");
+    }
+  }
+  const py::ssize_t h = size.height, w = size.width;
+  py::array_t<std::int32_t> segments({h, w}), supervoxels({h, w});
+  std::int32_t* pseg = segments.mutable_data();
+  std::int32_t* psv = supervoxels.mutable_data();
+  {
+    py::gil_scoped_release release;
+    scenecut::lccp_segmentation(cloud, params, pseg, psv);
+  }
+  return py::make_tuple(segments, supervoxels);
+}
+
 } // namespace
 
 PYBIND11_MODULE(_native, m) {
   m.doc() = "scenecut3d native core: PCL organized-cloud operations (normals, region moments, edges, "
-            "Trevor et al. connected components). Arrays are C-contiguous; the GIL is released during the work.";
+            "Trevor et al. connected components, LCCP). Arrays are C-contiguous; the GIL is released during the work.";
   m.attr("PCL_VERSION") = PCL_VERSION_PRETTY;
   m.attr("EDGE_NAN_BOUNDARY") = scenecut::EDGE_NAN_BOUNDARY;
   m.attr("EDGE_OCCLUDING") = scenecut::EDGE_OCCLUDING;
@@ -325,6 +386,17 @@ PYBIND11_MODULE(_native, m) {
         "then Euclidean OrganizedConnectedComponentSegmentation of the points not on planes with more than\n"
         "large_plane_size inliers. Returns (labels int32 (H, W): 0 unassigned, 1..P planes, P+1.. objects of at\n"
         "least min_cluster_size points; planes float64 (P, 4): n_x, n_y, n_z, d with n.x + d = 0, d >= 0).");
+  m.def("lccp_segmentation", &lccp_segmentation, py::arg("xyz"), py::arg("rgb"), py::arg("voxel_resolution") = 0.0075,
+        py::arg("seed_resolution") = 0.03, py::arg("color_importance") = 0.0, py::arg("spatial_importance") = 1.0,
+        py::arg("normal_importance") = 4.0, py::arg("use_single_camera_transform") = true,
+        py::arg("use_supervoxel_refinement") = false, py::arg("concavity_tolerance_deg") = 10.0,
+        py::arg("smoothness_threshold") = 0.1, py::arg("min_segment_size") = 0, py::arg("use_extended_convexity") = false,
+        py::arg("use_sanity_criterion") = false,
+        "Stein et al. 2014 LCCP (pcl::LCCPSegmentation) on Papon et al. 2013 supervoxels (pcl::SupervoxelClustering)\n"
+        "of an organized float32 (H, W, 3) cloud with uint8 (H, W, 3) colour; defaults of PCL's\n"
+        "example_lccp_segmentation except use_single_camera_transform (voxels in x/z, y/z, log z; PCL's default\n"
+        "for organized clouds, the example's -tvoxel). Returns (segments int32 (H, W), supervoxels int32 (H, W)): 0 where the point\n"
+        "is invalid or in no supervoxel, else 1..K in row-major order of each label's first pixel.");
   m.def("_euclidean_comparator_set_keeps_labels", &scenecut::euclidean_comparator_set_keeps_labels,
         "True if PCL's EuclideanClusterComparator keeps (rather than excludes) the labels of its 'exclude' set.");
 }

@@ -113,4 +113,32 @@ std::vector<std::array<double, 4>> organized_connected_components(const XYZCloud
 // true if a point whose label is in the set is *kept* (PCL 1.13 behaviour, despite the name).
 bool euclidean_comparator_set_keeps_labels();
 
+// ---- 5. LCCP on supervoxels (lccp.cpp) -----------------------------------------------------------
+// Stein et al. 2014 on Papon et al. 2013 supervoxels. Defaults of PCL's example_lccp_segmentation,
+// except the camera transform (voxels in x/z, y/z, log z), which SupervoxelClustering itself applies
+// to organized clouds by default and the example leaves off.
+struct LCCPParams {
+  double voxel_resolution = 0.0075;   // m
+  double seed_resolution = 0.03;      // m
+  double color_importance = 0.0;
+  double spatial_importance = 1.0;
+  double normal_importance = 4.0;
+  bool use_single_camera_transform = true;
+  bool use_supervoxel_refinement = false;
+  double concavity_tolerance_deg = 10.0;
+  double smoothness_threshold = 0.1;
+  unsigned min_segment_size = 0;      // supervoxels
+  bool use_extended_convexity = false;
+  bool use_sanity_criterion = false;
+};
+
+// Number of finite points of the cloud and their bounding box (min x, y, z, max x, y, z); with
+// camera_transform, of the points as the supervoxel octree sees them (x/z, y/z, log z; NaN if z <= 0).
+std::size_t finite_points(const RGBCloud& cloud, bool camera_transform, float bounds[6]);
+
+// Writes H×W int32 LCCP segment labels and supervoxel labels of every pixel: 0 where the point is
+// invalid or in no supervoxel, else 1..K in row-major order of the first pixel.
+void lccp_segmentation(const RGBCloud::ConstPtr& cloud, const LCCPParams& params, std::int32_t* segments_out,
+                       std::int32_t* supervoxels_out);
+
 } // namespace scenecut

@@ -1,12 +1,31 @@
-"""scenecut3d.baselines: PCL organized connected components (Trevor et al. 2013) on a ray-cast room."""
+"""scenecut3d.baselines: every method on a ray-cast room and on generated scenes; the registry; LCCP's native checks."""
 
 from __future__ import annotations
+
+import threading
+import time
 
 import numpy as np
 import pytest
 
 from scenecut3d import _native
-from scenecut3d.baselines import PCLConnectedComponents, pcl_connected_components
+from scenecut3d.baselines import (
+    BDS_LEVELS,
+    LCCP,
+    METHODS,
+    FelzenszwalbHuttenlocher,
+    HorizontalCut,
+    Method,
+    Open3DRansacDBSCAN,
+    PCLConnectedComponents,
+    SceneCutMethod,
+    best_level,
+    horizontal_cut_scores,
+    make_method,
+    method_names,
+    pcl_connected_components,
+)
+from scenecut3d.evaluation import swapped_segmentation_covering
 from scenecut3d.frame import Frame, Intrinsics
 from scenecut3d.geometry import estimate_normals
 
@@ -170,3 +189,255 @@ def test_bad_input_raises(call, error):
     xyz[..., 2] = 1.0
     with pytest.raises(error):
         call(xyz)
+
+
+# ------------------------------------------------------------------------------------------------
+# The registry and the common interface
+
+
+def test_registry_builds_every_method(small_frame):
+    assert method_names() == ["scenecut3d", "pcl", "fh", "open3d_ransac_dbscan", "bds", "lccp"]
+    for name in method_names():
+        method = make_method(name)
+        assert isinstance(method, Method) and isinstance(method, METHODS[name]) and method.name == name
+        labels = method(small_frame)
+        assert labels.shape == small_frame.shape and labels.dtype == np.int32, name
+        assert labels.min() >= 0 and labels.max() >= 1, name
+    with pytest.raises(ValueError, match="unknown method"):
+        make_method("nosuch")
+    with pytest.raises(TypeError):
+        make_method("fh", no_such_parameter=1)
+
+
+def test_methods_accept_what_as_frame_accepts(scene, frame):
+    # a (colour, depth) pair: 640x480 with the generator's default camera, which is Open3D's PrimeSense default
+    np.testing.assert_array_equal(FelzenszwalbHuttenlocher()((scene.color, scene.depth)), FelzenszwalbHuttenlocher()(frame))
+    with pytest.raises(ValueError):
+        FelzenszwalbHuttenlocher()((scene.color[:240], scene.depth[:240]))  # no camera for 640x240
+
+
+def dominant_labels(labels, ident, n):
+    """Per primitive k < n: (its most frequent label, the fraction of its pixels with it)."""
+    out = []
+    for k in range(n):
+        values, counts = np.unique(labels[ident == k], return_counts=True)
+        out.append((values[np.argmax(counts)], counts.max() / counts.sum()))
+    return out
+
+
+@pytest.mark.parametrize("method", [Open3DRansacDBSCAN(), LCCP()], ids=lambda m: m.name)
+def test_room_surfaces_and_box_separated(room, method):
+    frame, ident, _ = room
+    labels = method(frame)
+    found = dominant_labels(labels, ident, len(ROOM_PLANES) + 1)
+    assert len({label for label, _ in found}) == len(found), found  # floor, walls and box: four segments
+    assert all(label > 0 and share > 0.9 for label, share in found), found
+
+
+# ------------------------------------------------------------------------------------------------
+# Felzenszwalb & Huttenlocher
+
+
+def test_fh_follows_colour_not_depth():
+    depth = np.full((120, 160), 2.0, np.float32)
+    color = np.zeros((120, 160, 3), np.uint8)
+    color[:, :80] = (200, 30, 30)
+    color[:, 80:] = (30, 30, 200)
+    frame = Frame.from_arrays(color, depth, Intrinsics(160, 120, 130.0, 130.0, 79.5, 59.5))
+    labels = FelzenszwalbHuttenlocher()(frame)
+    assert len(np.unique(labels[:, :72])) == 1 and len(np.unique(labels[:, 88:])) == 1  # sigma blurs the edge
+    assert labels[0, 0] != labels[0, -1]
+    full = FelzenszwalbHuttenlocher(working_max_pixels=None)(frame)
+    assert swapped_segmentation_covering(full, labels) > 0.95
+
+
+def test_fh_working_resolution(frame):
+    labels = FelzenszwalbHuttenlocher()(frame)  # 640x480 reduced by 2 to FH's 320x240
+    assert labels.shape == (480, 640)
+    np.testing.assert_array_equal(labels[::2, ::2], labels[1::2, 1::2])  # 2x2 blocks
+    with pytest.raises(ValueError):
+        FelzenszwalbHuttenlocher(scale=0)
+    with pytest.raises(TypeError):
+        FelzenszwalbHuttenlocher(min_size=2.5)
+
+
+# ------------------------------------------------------------------------------------------------
+# Open3D RANSAC + DBSCAN
+
+
+def test_open3d_is_deterministic(frame):
+    import open3d as o3d
+
+    threads = o3d.utility.get_max_threads()
+    runs = [Open3DRansacDBSCAN()(frame) for _ in range(3)]
+    for labels in runs[1:]:
+        np.testing.assert_array_equal(labels, runs[0])
+    assert o3d.utility.get_max_threads() == threads  # restored
+
+
+def test_open3d_planes(room):
+    frame, ident, truth = room
+    method = Open3DRansacDBSCAN()
+    labels, planes = method.segment(frame)
+    assert len(planes) == len(ROOM_PLANES)
+    np.testing.assert_allclose(np.linalg.norm(planes[:, :3], axis=1), 1, atol=1e-9)
+    for n_true, d_true in truth:  # every room plane is found
+        assert min(np.degrees(np.arccos(min(1.0, abs(p[:3] @ n_true)))) + 100 * abs(p[3] - d_true) for p in planes) < 1
+    np.testing.assert_array_equal(method(frame), labels)
+    # invalid pixels stay 0
+    holed = frame.xyz.copy()
+    holed[:50] = np.nan
+    holed_frame = Frame(holed, frame.color, frame.intrinsics)
+    assert (method(holed_frame)[:50] == 0).all()
+    assert Open3DRansacDBSCAN(max_planes=0).segment(frame)[1].shape == (0, 4)
+    for bad in ({"distance_threshold": 0}, {"ransac_n": 2}, {"ransac_points": 2}, {"voxel_size": -1.0}):
+        with pytest.raises(ValueError):
+            Open3DRansacDBSCAN(**bad)
+
+
+# ------------------------------------------------------------------------------------------------
+# BDS: horizontal cuts of scenecut3d's UCM
+
+
+def test_horizontal_cut_reuses_the_hierarchy(small_frame, small_segmentation):
+    cut = HorizontalCut(0.3)
+    np.testing.assert_array_equal(cut.cut(small_segmentation), small_segmentation.hierarchy.horizontal_cut(0.3))
+    np.testing.assert_array_equal(cut.cut(small_segmentation.hierarchy), cut(small_frame))
+    coarse, fine = HorizontalCut(1.0).cut(small_segmentation), HorizontalCut(0.0).cut(small_segmentation)
+    assert coarse.max() <= fine.max() and (coarse == 1).all()
+    assert fine.max() == small_segmentation.hierarchy.n_leaves
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ValueError):
+            HorizontalCut(bad)
+    np.testing.assert_array_equal(SceneCutMethod()(small_frame), small_segmentation.labels)
+
+
+def test_best_level(small_scene, small_segmentation):
+    scores = horizontal_cut_scores(small_segmentation, small_scene.instances, BDS_LEVELS)
+    assert len(scores) == len(BDS_LEVELS) and BDS_LEVELS[0] == 0.02 and BDS_LEVELS[-1] == 0.9
+    level, curve = best_level([scores, scores])
+    assert curve == pytest.approx([s["ssc"] for s in scores])
+    assert level == BDS_LEVELS[int(np.argmax(curve))]
+    made = [[{"ssc": v} for v in row] for row in ([0.1, 0.5, 0.4], [0.3, 0.2, 0.6])]
+    assert best_level(made, levels=(0.1, 0.2, 0.3)) == (0.3, pytest.approx([0.2, 0.35, 0.5]))
+    with pytest.raises(ValueError):
+        best_level([])
+    with pytest.raises(ValueError):
+        best_level(made, levels=(0.1, 0.2))
+
+
+# ------------------------------------------------------------------------------------------------
+# LCCP: native validation, degenerate clouds, threads
+
+
+def test_lccp_labels_and_supervoxels(room):
+    frame, _, _ = room
+    segments, supervoxels = LCCP().segment(frame)
+    assert segments.dtype == supervoxels.dtype == np.int32
+    # segments are unions of supervoxels, numbered 1..K in order of first appearance
+    assert supervoxels.max() > segments.max() > 1
+    pairs = np.unique(np.stack([supervoxels.ravel(), segments.ravel()]), axis=1)
+    assert len(np.unique(pairs[0])) == pairs.shape[1]
+    first = np.unique(segments.ravel(), return_index=True)[1]
+    assert (np.diff(segments.ravel()[np.sort(first)]) > 0).all()
+    assert (LCCP(use_single_camera_transform=False)(frame) > 0).mean() > 0.5
+
+
+def test_lccp_degenerate_clouds():
+    nan = np.full((30, 40, 3), np.nan, np.float32)
+    rgb = np.zeros((30, 40, 3), np.uint8)
+    segments, supervoxels = _native.lccp_segmentation(nan, rgb)
+    assert (segments == 0).all() and (supervoxels == 0).all()
+    one = nan.copy()
+    one[5, 5] = (0.0, 0.0, 1.0)
+    segments, _ = _native.lccp_segmentation(one, rgb)
+    assert segments.shape == (30, 40) and (segments[np.isnan(one[..., 2])] == 0).all()
+
+
+@pytest.mark.parametrize(
+    "kwargs, error",
+    [
+        ({"xyz": np.zeros((20, 30, 3), np.float64)}, TypeError),
+        ({"rgb": np.zeros((20, 30, 3), np.float32)}, TypeError),
+        ({"rgb": np.zeros((20, 31, 3), np.uint8)}, ValueError),
+        ({"xyz": np.zeros((20, 30), np.float32)}, ValueError),
+        ({"voxel_resolution": 0.0}, ValueError),
+        ({"voxel_resolution": float("nan")}, ValueError),
+        ({"seed_resolution": 0.001}, ValueError),  # below voxel_resolution
+        ({"normal_importance": -1.0}, ValueError),
+        ({"concavity_tolerance_deg": 200.0}, ValueError),
+        ({"min_segment_size": -1}, ValueError),
+        ({"voxel_resolution": 1e-7, "seed_resolution": 1e-7}, ValueError),  # PCL's octree asserts near float epsilon
+        ({"use_single_camera_transform": False, "voxel_resolution": 2e-6, "seed_resolution": 2e-6, "case": "wide"},
+         ValueError),  # 10 km / 2 µm: more than 2**24 voxels along x
+        ({"voxel_resolution": 2e-6, "seed_resolution": 2e-6, "case": "wide"}, ValueError),  # the same in x/z
+        ({"case": "far"}, ValueError),  # a point 1000 km away: too many voxels
+        ({"case": "behind"}, ValueError),  # camera transform with z <= 0
+    ],
+)
+def test_lccp_bad_input_raises(kwargs, error):
+    xyz = np.zeros((20, 30, 3), np.float32)
+    xyz[..., 2] = 1.0
+    xyz[..., 0] = np.linspace(0, 0.1, 30)
+    args = {"xyz": xyz, "rgb": np.zeros((20, 30, 3), np.uint8)}
+    kwargs = dict(kwargs)
+    case = kwargs.pop("case", None)
+    if case == "wide":
+        xyz[0, 0, 0] = -1e4
+    elif case == "far":
+        xyz[0, 0, 0], kwargs = -1e6, {"use_single_camera_transform": False}
+    elif case == "behind":
+        xyz[0, 0, 2], kwargs = -1.0, {}
+    args.update(kwargs)
+    with pytest.raises(error):
+        _native.lccp_segmentation(**args)
+
+
+@pytest.mark.parametrize("kwargs", [{"seed_resolution": 0.001}, {"use_sanity_criterion": 1},
+                                    {"concavity_tolerance_deg": 181}, {"min_segment_size": 1.5}])
+def test_lccp_python_checks(kwargs):
+    with pytest.raises((TypeError, ValueError)):
+        LCCP(**kwargs)
+
+
+def test_lccp_threads_and_gil(small_frame, room):
+    frames = [small_frame, room[0]]
+    expected = [_native.lccp_segmentation(f.xyz, f.color) for f in frames]
+    results, errors = [None] * 4, []
+    barrier = threading.Barrier(4)
+
+    def work(i):
+        try:
+            barrier.wait()
+            f = frames[i % 2]
+            results[i] = _native.lccp_segmentation(f.xyz, f.color)
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    for i, got in enumerate(results):
+        for a, b in zip(got, expected[i % 2]):
+            np.testing.assert_array_equal(a, b)
+    # The GIL is released: a ticker thread keeps running during the call.
+    ticks, stop = [], threading.Event()
+
+    def ticker():
+        while not stop.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=ticker)
+    thread.start()
+    try:
+        start = time.perf_counter()
+        _native.lccp_segmentation(room[0].xyz, room[0].color)
+        end = time.perf_counter()
+    finally:
+        stop.set()
+        thread.join()
+    assert sum(1 for t in ticks if start + 0.005 < t < end - 0.005) > 0
