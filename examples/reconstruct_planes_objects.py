@@ -28,7 +28,7 @@ import open3d as o3d
 from _tsdf import TSDFVolume
 
 from scenecut3d import SceneCut
-from scenecut3d.datasets.sequences import open_dataset
+from scenecut3d.datasets import open_dataset
 from scenecut3d.export import write_json
 
 DEFAULT_DATASET = Path(__file__).resolve().parents[2] / "shared" / "data" / "synthetic" / "iclnuim_livingroom1"
@@ -89,12 +89,12 @@ def main(argv=None) -> int:
     world = {}
     start = time.perf_counter()
     for ref in frames:
-        frame = ref.load()
+        frame = ref.frame()
         seg = cut(frame)
         kinds = seg.kind_image()
         planes.integrate(frame, kinds == 1, ref.pose)
         objects.integrate(frame, kinds == 2, ref.pose)
-        world[ref.id] = world_summary(seg, ref.pose)
+        world[ref.name] = world_summary(seg, ref.pose)
     for name, vol in (("planes", planes), ("objects", objects)):
         mesh = vol.mesh(args.min_weight)
         path = args.output / f"{name}_mesh.ply"

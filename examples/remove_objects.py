@@ -26,7 +26,7 @@ import open3d as o3d
 from _tsdf import TSDFVolume
 
 from scenecut3d import SceneCut
-from scenecut3d.datasets.sequences import open_dataset
+from scenecut3d.datasets import open_dataset
 
 DEFAULT_DATASET = Path(__file__).resolve().parents[2] / "shared" / "data" / "synthetic" / "iclnuim_livingroom1"
 
@@ -80,7 +80,7 @@ def main(argv=None) -> int:
     removed = 0
     start = time.perf_counter()
     for ref in frames:
-        frame = ref.load()
+        frame = ref.frame()
         keep = static_mask(cut(frame), args.dilate)
         removed += int((frame.valid & ~keep).sum())
         volumes["static"].integrate(frame, keep, ref.pose)

@@ -1,7 +1,7 @@
 """Batch segmentation of a dataset: every frame into its own output folder, resumable.
 
 :func:`segment_dataset` segments every frame of a :class:`~scenecut3d.datasets.sequences.Sequence`
-(or a dataset folder) into ``OUT/<frame id>/`` (``labels.png``, ``overlay.png``,
+(or a dataset folder) into ``OUT/<frame name>/`` (``labels.png``, ``overlay.png``,
 ``segments.json``, optionally PLYs and ``scene.glb``), written all at once by
 :func:`scenecut3d.export.write_outputs` with ``segments.json`` last. A frame whose ``segments.json``
 exists is finished and skipped, so an interrupted batch resumes where it stopped. A frame that
@@ -125,12 +125,13 @@ def _pipeline(config):
 
 def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool = False,
                   overwrite: bool = False) -> FrameResult:
-    """Segment one frame into ``out/<frame id>/``, never raising for a bad frame.
+    """Segment one frame into ``out/<frame name>/``, never raising for a bad frame.
 
     Parameters
     ----------
     frame_ref : FrameRef
-        From :mod:`scenecut3d.datasets.sequences`.
+        From :mod:`scenecut3d.datasets.sequences`; its ``name`` (unique in its dataset) names the
+        output folder and the result.
     out : path-like
         The batch's output folder (must exist).
     config : SceneCutConfig, optional
@@ -147,24 +148,24 @@ def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool =
     from .export import write_outputs
 
     start = time.perf_counter()
-    folder = Path(out) / frame_ref.id
+    folder = Path(out) / frame_ref.name
     if not overwrite and (folder / "segments.json").is_file():
-        return FrameResult(frame_ref.id, "skipped")
+        return FrameResult(frame_ref.name, "skipped")
     try:
-        seg = _pipeline(config)(frame_ref.load())
+        seg = _pipeline(config)(frame_ref.frame())
         write_outputs(seg, folder, ply=ply, glb=glb)
     except (ValueError, TypeError) as e:
-        return FrameResult(frame_ref.id, "failed", str(e), time.perf_counter() - start)
+        return FrameResult(frame_ref.name, "failed", str(e), time.perf_counter() - start)
     except Exception as e:  # noqa: BLE001 - a failing frame must not stop the batch
-        return FrameResult(frame_ref.id, "failed", f"{type(e).__name__}: {e}", time.perf_counter() - start)
-    return FrameResult(frame_ref.id, "done", None, time.perf_counter() - start, len(seg.planes), len(seg.objects))
+        return FrameResult(frame_ref.name, "failed", f"{type(e).__name__}: {e}", time.perf_counter() - start)
+    return FrameResult(frame_ref.name, "done", None, time.perf_counter() - start, len(seg.planes), len(seg.objects))
 
 
 def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intrinsics=None, camera: str | None = None,
                     depth_scale: float | None = None, workers: int = 1, progress: bool | None = None,
                     ply: bool = False, glb: bool = False, overwrite: bool = False, max_frames: int | None = None,
                     on_result=None) -> BatchSummary:
-    """Segment every frame of a dataset into ``out/<frame id>/``.
+    """Segment every frame of a dataset into ``out/<frame name>/``.
 
     Parameters
     ----------
@@ -212,9 +213,9 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     frames = list(dataset.frames[:max_frames])
     if not frames:
         raise ValueError(f"dataset {os.fspath(dataset.root)!r} has no frames")
-    ids = [f.id for f in frames]
+    ids = [f.name for f in frames]
     if len(set(ids)) != len(ids):
-        raise ValueError(f"dataset {os.fspath(dataset.root)!r} has duplicate frame ids")
+        raise ValueError(f"dataset {os.fspath(dataset.root)!r} has duplicate frame names")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"output folder {os.fspath(out)!r} is occupied by a file")
@@ -240,7 +241,7 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
             # spawn: native libraries (OpenMP, Open3D) are not fork-safe once loaded
             context = multiprocessing.get_context("spawn")
             with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
-                futures = {pool.submit(segment_frame, ref, out, config, **options): ref.id for ref in frames}
+                futures = {pool.submit(segment_frame, ref, out, config, **options): ref.name for ref in frames}
                 try:
                     for future in concurrent.futures.as_completed(futures):
                         try:

@@ -1,4 +1,4 @@
-"""Dataset readers (scenecut3d.datasets.sequences) and batch segmentation (scenecut3d.batch).
+"""Dataset readers (scenecut3d.datasets: read_folder, read_tum, read_icl, open_dataset) and batch segmentation (scenecut3d.batch).
 
 Every dataset is written by the test from the generated 320×240 scene, in the layout of the
 reader under test.
@@ -17,8 +17,8 @@ import pytest
 from PIL import Image
 
 from scenecut3d.batch import SUMMARY_FILE, segment_dataset, segment_frame
-from scenecut3d.datasets.sequences import (CAMERAS, associate, open_dataset, read_folder, read_icl, read_trajectory_log,
-                                           read_tum)
+from scenecut3d.datasets import CAMERAS, open_dataset, read_folder, read_icl, read_tum
+from scenecut3d.datasets.sequences import associate, read_trajectory_log
 from scenecut3d.datasets.synthetic import write_scene
 from scenecut3d.frame import read_image
 
@@ -57,9 +57,9 @@ def pairs(tmp_path_factory, small_scene):
 
 def test_folder_of_pairs(pairs, small_scene):
     seq = open_dataset(pairs)
-    assert seq.kind == "folder" and [f.id for f in seq] == ["f1", "f2", "f10"]  # natural order
+    assert seq.kind == "folder" and [f.name for f in seq] == ["f1", "f2", "f10"]  # natural order
     assert seq.poses is None
-    frame = seq[0].load()  # intrinsics and depth scale from the f1.json sidecar
+    frame = seq[0].frame()  # intrinsics and depth scale from the f1.json sidecar
     assert frame.intrinsics == small_scene.intrinsics
     assert_depth(frame, small_scene, 5e-4)
 
@@ -68,9 +68,9 @@ def test_folder_intrinsics_override_sidecars(tmp_path, small_scene):
     write_scene(small_scene, tmp_path, "a")
     (tmp_path / "a.json").unlink()
     with pytest.raises(ValueError, match="640×480"):  # no camera: PrimeSense, which is 640×480
-        read_folder(tmp_path)[0].load()
+        read_folder(tmp_path)[0].frame()
     (tmp_path / "intrinsics.json").write_text(json.dumps(small_scene.intrinsics.to_dict()))
-    assert read_folder(tmp_path)[0].load().intrinsics == small_scene.intrinsics
+    assert read_folder(tmp_path)[0].frame().intrinsics == small_scene.intrinsics
 
 
 def write_icl(root: Path, scene, poses, color_ext=".jpg"):
@@ -100,9 +100,9 @@ def test_icl_folder_with_an_open3d_trajectory(tmp_path, small_scene):
     write_icl(tmp_path, small_scene, poses)
     np.testing.assert_allclose(read_trajectory_log(tmp_path / "trajectory.log"), poses, atol=1e-6)
     seq = open_dataset(tmp_path)
-    assert seq.kind == "icl" and [f.id for f in seq] == ["00000", "00001", "00002"]
+    assert seq.kind == "icl" and [f.name for f in seq] == ["00000", "00001", "00002"]
     np.testing.assert_allclose(seq.poses, poses, atol=1e-6)
-    frame = seq[2].load()
+    frame = seq[2].frame()
     assert frame.intrinsics == small_scene.intrinsics
     assert_depth(frame, small_scene, 5e-4)
 
@@ -130,14 +130,14 @@ def test_tum_sequence(tmp_path, small_scene):
                                                     for k in range(3)))
     seq = open_dataset(root, intrinsics=small_scene.intrinsics)
     assert seq.kind == "tum"
-    assert [f.id for f in seq] == ["10.000000", "10.033000"]
+    assert [f.name for f in seq] == ["10.000000", "10.033000"]
     assert [f.depth.name for f in seq] == ["10.006000.png", "10.031000.png"]
     assert seq[0].depth_scale == 5000
     expected = np.eye(4)
     expected[:3, :3], expected[:3, 3] = rotation(0.5, [0, 1, 0]), [1, 2, 3]
     np.testing.assert_allclose(seq[0].pose, expected, atol=1e-12)
     assert seq[1].pose is None  # the ground truth ends at 10.01 s
-    assert_depth(seq[1].load(), small_scene, 1e-4)
+    assert_depth(seq[1].frame(), small_scene, 1e-4)
 
     # the camera from the folder name, TUM's published fr2 calibration
     assert read_tum(root)[0].intrinsics == CAMERAS["tum_fr2"]

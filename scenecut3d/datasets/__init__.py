@@ -4,7 +4,10 @@
 * :class:`NYUDepthV2` — ``nyu_depth_v2_labeled.mat`` with the official 654-frame test split and
   Gupta et al.'s 560×425 crop as an option (needs ``h5py``);
 * :func:`read_index` — an ``index.json`` of frames (id, rgb, depth, depth_scale, intrinsics, gt);
-* :func:`read_folder` — a folder of colour/depth/ground-truth PNGs;
+* :func:`read_folder` — a folder of colour/depth/ground-truth PNGs; :func:`read_tum`,
+  :func:`read_icl` — TUM RGB-D and ICL-NUIM sequences; :func:`open_dataset` — any of the three,
+  told from the files (all :class:`FrameRef` items in a :class:`Sequence`, also what
+  :mod:`scenecut3d.batch` segments);
 * :func:`load_dataset` — any of these from a short text spec (what the benchmarks take).
 
 ``ground_truth()`` is an (H, W) int32 instance image with 0 = void, or ``None`` when the item has
@@ -28,12 +31,14 @@ from pathlib import Path
 import numpy as np
 
 from ..frame import Frame
-from .folder import IndexEntry, Item, read_folder, read_index
+from .folder import IndexEntry, Item, read_index
 from .nyu import NYU_CROP, NYU_CROP_INTRINSICS, NYU_INTRINSICS, NYUDepthV2, NYUItem, nyu_split
+from .sequences import CAMERAS, FrameRef, Sequence, open_dataset, read_folder, read_icl, read_tum
 from .synthetic import SyntheticScene, default_scene, generate_scene, write_scene
 
 __all__ = ["SyntheticScene", "generate_scene", "default_scene", "write_scene",
-           "Item", "IndexEntry", "read_index", "read_folder",
+           "Item", "IndexEntry", "read_index",
+           "FrameRef", "Sequence", "CAMERAS", "read_folder", "read_tum", "read_icl", "open_dataset",
            "NYUDepthV2", "NYUItem", "NYU_INTRINSICS", "NYU_CROP", "NYU_CROP_INTRINSICS", "nyu_split",
            "SyntheticItem", "synthetic_dataset", "load_dataset", "DEFAULT_SYNTHETIC_SEEDS"]
 
@@ -110,7 +115,8 @@ def load_dataset(spec, *, with_gt: bool = False) -> list:
     * ``"synthetic"`` (seeds 1000..1019) or ``"synthetic:1000-1019"``, ``"synthetic:1,2,5"``;
     * ``"nyu:PATH"`` — the NYU test split at 640×480; ``"nyu-crop:PATH"`` — in Gupta et al.'s crop;
     * ``"index:PATH"`` or a path to a ``.json`` file — an ``index.json``;
-    * ``"folder:PATH"`` or a path to a folder — :func:`read_folder`.
+    * ``"folder:PATH"`` — :func:`read_folder`; a path to a folder — :func:`open_dataset` (a folder
+      of frames, a TUM RGB-D or an ICL-NUIM sequence).
 
     With ``with_gt``, only the items that have ground truth are kept.
     """
@@ -125,7 +131,7 @@ def load_dataset(spec, *, with_gt: bool = False) -> list:
     elif kind == "folder" and rest:
         items = read_folder(rest)
     elif Path(spec).is_dir():
-        items = read_folder(spec)
+        items = open_dataset(spec)
     elif spec.endswith(".json"):
         items = read_index(spec)
     elif spec.endswith(".mat"):
@@ -139,6 +145,6 @@ def load_dataset(spec, *, with_gt: bool = False) -> list:
 
 
 def _has_gt(item) -> bool:
-    if isinstance(item, IndexEntry):
+    if isinstance(item, (IndexEntry, FrameRef)):
         return item.gt is not None
     return isinstance(item, (SyntheticItem, NYUItem)) or item.ground_truth() is not None

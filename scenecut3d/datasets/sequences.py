@@ -1,37 +1,68 @@
-"""RGB-D sequences on disk: folders of frames, TUM RGB-D sequences and ICL-NUIM / Open3D folders.
+"""RGB-D frames on disk: a folder of frames, a TUM RGB-D sequence, an ICL-NUIM / Open3D folder.
 
-Three layouts are read, each into a :class:`Sequence` of lazily loaded :class:`FrameRef`:
+Every reader returns a :class:`Sequence` (a list, with ``root``, ``kind`` and ``poses``) of
+:class:`FrameRef` items. A :class:`FrameRef` has the common dataset interface
+(:class:`scenecut3d.datasets.folder.Item`): ``.id`` (``"<folder name>/<name>"``), ``.frame()``,
+``.ground_truth()`` (None without one) and ``.kinds()``; plus ``.name`` (the frame's name in its
+dataset — file stem or TUM timestamp — which batch output folders are named after) and ``.pose``
+(camera-to-world, or None). The same folders therefore serve batch segmentation
+(:mod:`scenecut3d.batch`) and evaluation (:func:`scenecut3d.datasets.load_dataset`).
 
-* **folder** (:func:`read_folder`): ``{stem}_color.png`` + ``{stem}_depth.png`` pairs (as
-  :func:`scenecut3d.datasets.synthetic.write_scene` writes them, with an optional ``{stem}.json``
-  sidecar holding ``intrinsics`` and ``depth_scale``), or ``rgb/`` (also ``image/``, ``color/``)
-  and ``depth/`` subfolders with matching file stems. Intrinsics: given, else ``intrinsics.json``
-  in the folder, else each frame's sidecar; depth scale: given, else the sidecar's, else 1000.
+Layouts
+-------
+* **folder** (:func:`read_folder`), one of
+
+  - sub-folders: colour images in ``rgb/`` (or ``color/``, ``colour/``, ``image/``, ``images/``),
+    depth in ``depth/`` (or ``depths/``), optional ground truth in ``gt/`` (or ``labels/``,
+    ``instances/``), matched by file stem (``rgb/0001.png``, ``depth/0001.png``, ``gt/0001.png``);
+  - flat: ``{stem}_color.png`` (or ``_rgb``, ``_colour``), ``{stem}_depth.png`` and optional
+    ``{stem}_labels.png`` (or ``_gt``, ``_instances``), as
+    :func:`scenecut3d.datasets.synthetic.write_scene` writes them.
+
+  Either layout may have per-frame ``{stem}.json`` sidecars (``write_scene``'s: ``"intrinsics"``,
+  ``"depth_scale"``, ``"kinds"`` — the ground-truth instance types, ``{"1": "plane"}``), an
+  ``intrinsics.json`` and a ``trajectory.log`` (poses). Frames are in natural order of their
+  stems; a colour image without a depth image (or the reverse) is skipped.
 * **tum** (:func:`read_tum`): ``rgb.txt`` and ``depth.txt`` (``timestamp filename`` lines), each
   colour image paired with the depth image nearest in time within 0.02 s as TUM's
   ``associate.py`` does; poses from ``groundtruth.txt`` when present. Depth scale 5000.
-  Intrinsics: given, else ``intrinsics.json``, else TUM's published calibration of the sensor
-  named in the folder name (``freiburg1``/``2``/``3``).
-* **icl** (:func:`read_icl`): ``rgb/`` (or ``image/``) + ``depth/`` subfolders, an optional
-  ``intrinsics.json`` and a ``trajectory.log`` (Open3D's camera-to-world log format) giving the
-  pose of every frame, as Open3D's reconstruction system and ICL-NUIM's Open3D copies use.
-  Depth scale 1000.
+* **icl** (:func:`read_icl`): the sub-folder layout with a ``trajectory.log`` (Open3D's
+  camera-to-world log format) giving the pose of every frame, as Open3D's reconstruction system
+  and ICL-NUIM's Open3D copies use.
 
-Without intrinsics, frames fall back to :meth:`scenecut3d.Intrinsics.primesense` (640×480 only),
-Open3D's default. TUM's freiburg1 and freiburg2 images are distorted; no undistortion is done.
+:func:`open_dataset` tells the layout from the files.
+
+Camera and depth scale
+----------------------
+The intrinsics of a frame are, in this order of precedence:
+
+1. the ``intrinsics`` argument (the CLI's ``--intrinsics``);
+2. the ``"intrinsics"`` of the frame's ``{stem}.json`` sidecar;
+3. ``intrinsics.json`` in the dataset folder;
+4. the ``camera`` argument, a name from :data:`CAMERAS` (the CLI's ``--camera``);
+5. TUM only: the published calibration of the sensor named in the folder name
+   (``freiburg1``/``2``/``3``), else ``ValueError``;
+6. Open3D's default, :meth:`scenecut3d.Intrinsics.primesense`, for 640×480 frames; a frame of
+   another size is a ``ValueError`` ("no camera") when the dataset is read.
+
+The depth scale (raw units per metre) is the ``depth_scale`` argument, else the sidecar's
+``"depth_scale"``, else ``intrinsics.json``'s ``"depth_scale"``, else 1000 (TUM: 5000).
+TUM's freiburg1 and freiburg2 images are distorted; no undistortion is done.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..frame import Frame, Intrinsics, read_intrinsics
+from .folder import read_ground_truth, read_kinds
 
 __all__ = ["CAMERAS", "FrameRef", "Sequence", "open_dataset", "read_folder", "read_tum", "read_icl",
            "read_trajectory_log", "associate", "camera_intrinsics"]
@@ -44,8 +75,12 @@ CAMERAS = {
     "tum_fr3": Intrinsics(640, 480, 535.4, 539.2, 320.1, 247.6),
 }
 
-_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-_COLOR_FOLDERS = ("rgb", "image", "color")
+_IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg")
+_COLOR_DIRS = ("rgb", "color", "colour", "image", "images")
+_DEPTH_DIRS = ("depth", "depths")
+_GT_DIRS = ("gt", "labels", "instances")
+_COLOR_SUFFIXES = ("_color", "_rgb", "_colour")
+_GT_SUFFIXES = ("_labels", "_gt", "_instances")
 
 
 def camera_intrinsics(name: str) -> Intrinsics:
@@ -55,92 +90,110 @@ def camera_intrinsics(name: str) -> Intrinsics:
     return CAMERAS[name]
 
 
+def _same(a, b) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return a is not None and b is not None and np.array_equal(a, b)
+    return a == b
+
+
 @dataclass(frozen=True, eq=False)
 class FrameRef:
-    """One frame of a sequence: where its images are and how to read them.
+    """One frame on disk: where its images are and its camera, read lazily (a dataset :class:`Item`).
 
     Attributes
     ----------
-    id : str
-        A name unique in the sequence, usable as a folder name (file stem or TUM timestamp).
+    dataset : str
+        The dataset folder's name.
+    name : str
+        A name unique in the dataset, usable as a folder name (file stem or TUM timestamp).
     color, depth : Path
-    intrinsics : Intrinsics or None
-        None: the ``sidecar``'s, else Open3D's PrimeSense default (640×480 only).
-    depth_scale : float or None
-        Raw depth units per metre; None: the ``sidecar``'s, else 1000.
+    intrinsics : Intrinsics
+    depth_scale : float
+        Raw depth units per metre.
+    gt : Path or None
+        Single-channel instance image, 0 = void.
+    gt_info : Path or None
+        JSON with ``{"kinds": {id: type}}`` (a sidecar) or ``{"instances": {id: {"type": ...}}}``.
     pose : (4, 4) float64 or None
-        Camera-to-world transform, when the sequence has a trajectory.
+        Camera-to-world transform, when the dataset has a trajectory.
     timestamp : float or None
         TUM colour timestamp in seconds.
-    sidecar : Path or None
-        A ``write_scene`` JSON with ``intrinsics`` and ``depth_scale``, read by :meth:`load`.
     """
 
-    id: str
+    dataset: str
+    name: str
     color: Path
     depth: Path
-    intrinsics: Intrinsics | None = None
-    depth_scale: float | None = None
+    intrinsics: Intrinsics
+    depth_scale: float
+    gt: Path | None = None
+    gt_info: Path | None = None
     pose: np.ndarray | None = None
     timestamp: float | None = None
-    sidecar: Path | None = None
 
-    def load(self) -> Frame:
+    @property
+    def id(self) -> str:
+        """``"<dataset>/<name>"``, unique across datasets (as ``"nyu/0001"``, ``"synthetic/1000"``)."""
+        return f"{self.dataset}/{self.name}"
+
+    def frame(self) -> Frame:
         """Read the images into a :class:`~scenecut3d.Frame` (``ValueError`` naming the file if one is unreadable)."""
-        intrinsics, depth_scale = self.intrinsics, self.depth_scale
-        if self.sidecar is not None and (intrinsics is None or depth_scale is None):
-            try:
-                meta = json.loads(Path(self.sidecar).read_text(encoding="utf-8"))
-                intrinsics = intrinsics or read_intrinsics(meta["intrinsics"])
-                depth_scale = depth_scale or float(meta.get("depth_scale", 1000.0))
-            except OSError as e:
-                raise ValueError(f"cannot read {os.fspath(self.sidecar)!r}: {e.strerror or e}") from None
-            except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as e:
-                raise ValueError(f"bad frame sidecar {os.fspath(self.sidecar)!r}: {e}") from None
-        return Frame.from_files(self.color, self.depth, intrinsics, depth_scale if depth_scale is not None else 1000.0)
+        return Frame.from_files(self.color, self.depth, self.intrinsics, self.depth_scale)
+
+    def ground_truth(self) -> np.ndarray | None:
+        """(H, W) int32 instance labels, 0 = void; None when the frame has none."""
+        return None if self.gt is None else read_ground_truth(self.gt)
+
+    def kinds(self) -> dict[int, str]:
+        """Instance id → "plane" | "object" from ``gt_info`` (empty without one)."""
+        return {} if self.gt_info is None else read_kinds(self.gt_info)
+
+    def __eq__(self, other):
+        if not isinstance(other, FrameRef):
+            return NotImplemented
+        return all(_same(getattr(self, f.name), getattr(other, f.name)) for f in dataclasses.fields(self))
+
+    def __hash__(self):
+        return hash((self.dataset, self.name, self.color, self.depth))
 
 
-@dataclass(eq=False)
-class Sequence:
-    """The frames of one dataset, in order.
+class Sequence(list):
+    """The frames of one dataset, in order: a list of :class:`FrameRef`.
 
     Attributes
     ----------
     root : Path
     kind : {"folder", "tum", "icl"}
     frames : list of FrameRef
+        The frames, as a plain list.
+    poses : (N, 4, 4) float64 or None
     """
 
-    root: Path
-    kind: str
-    frames: list = field(default_factory=list)
+    def __init__(self, root, kind: str, frames=()):
+        super().__init__(frames)
+        self.root = Path(root)
+        self.kind = kind
 
-    def __len__(self) -> int:
-        return len(self.frames)
-
-    def __iter__(self):
-        return iter(self.frames)
-
-    def __getitem__(self, i):
-        return self.frames[i]
+    @property
+    def frames(self) -> list:
+        return list(self)
 
     @property
     def poses(self) -> np.ndarray | None:
         """(N, 4, 4) camera-to-world poses, or None unless every frame has one."""
-        if not self.frames or any(f.pose is None for f in self.frames):
+        if not self or any(f.pose is None for f in self):
             return None
-        return np.stack([f.pose for f in self.frames])
+        return np.stack([f.pose for f in self])
+
+    def __repr__(self) -> str:
+        return f"Sequence({os.fspath(self.root)!r}, {self.kind!r}, {len(self)} frames)"
 
 
 def _natural_key(name: str):
     return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
 
 
-def _as_intrinsics(intrinsics, camera: str | None) -> Intrinsics | None:
-    if intrinsics is not None and camera is not None:
-        raise ValueError("give intrinsics or a camera name, not both")
-    if camera is not None:
-        return camera_intrinsics(camera)
+def _as_intrinsics(intrinsics) -> Intrinsics | None:
     if intrinsics is None or isinstance(intrinsics, Intrinsics):
         return intrinsics
     if isinstance(intrinsics, (dict, str, os.PathLike)):
@@ -150,97 +203,218 @@ def _as_intrinsics(intrinsics, camera: str | None) -> Intrinsics | None:
     raise TypeError(f"cannot use {type(intrinsics).__name__} as intrinsics")
 
 
-def _folder_intrinsics(root: Path) -> Intrinsics | None:
-    path = root / "intrinsics.json"
-    return read_intrinsics(path) if path.is_file() else None
+def _check_scale(scale, source: str) -> float:
+    try:
+        value = float(scale)
+    except (TypeError, ValueError):
+        raise ValueError(f"depth_scale must be a positive number, got {scale!r} ({source})") from None
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"depth_scale must be a positive number, got {value} ({source})")
+    return value
+
+
+def _read_json(path: Path, what: str) -> dict:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as e:
+        raise ValueError(f"cannot read {what} {os.fspath(path)!r}: {e.strerror or e}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{what} {os.fspath(path)!r} is not valid JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{what} {os.fspath(path)!r} must hold a JSON object")
+    return data
+
+
+def _intrinsics_in(data: dict, path: Path, what: str) -> Intrinsics:
+    try:
+        return read_intrinsics(data)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"bad intrinsics in {what} {os.fspath(path)!r}: {e}") from None
+
+
+class _Camera:
+    """Resolves each frame's intrinsics and depth scale in the documented order of precedence."""
+
+    def __init__(self, root: Path, intrinsics, camera: str | None, depth_scale, default_scale: float):
+        if intrinsics is not None and camera is not None:
+            raise ValueError("give intrinsics or a camera name, not both")
+        self.root = root
+        self.intrinsics = _as_intrinsics(intrinsics)
+        self.camera = camera_intrinsics(camera) if camera is not None else None
+        self.depth_scale = None if depth_scale is None else _check_scale(depth_scale, "argument")
+        self.default_scale = default_scale
+        self.folder_intrinsics, self.folder_scale = None, None
+        path = root / "intrinsics.json"
+        if path.is_file() and (self.intrinsics is None or self.depth_scale is None):
+            data = _read_json(path, "intrinsics file")
+            if self.intrinsics is None:
+                self.folder_intrinsics = _intrinsics_in(data, path, "intrinsics file")
+            if data.get("depth_scale") is not None:
+                self.folder_scale = _check_scale(data["depth_scale"], os.fspath(path))
+
+    def __call__(self, meta: dict, sidecar: Path | None) -> tuple[Intrinsics | None, float]:
+        intrinsics = self.intrinsics
+        if intrinsics is None and meta.get("intrinsics") is not None:
+            intrinsics = _intrinsics_in(meta["intrinsics"], sidecar, "sidecar")
+        intrinsics = intrinsics or self.folder_intrinsics or self.camera
+        if self.depth_scale is not None:
+            scale = self.depth_scale
+        elif meta.get("depth_scale") is not None:
+            scale = _check_scale(meta["depth_scale"], os.fspath(sidecar))
+        else:
+            scale = self.folder_scale if self.folder_scale is not None else self.default_scale
+        return intrinsics, scale
 
 
 def _check_root(path) -> Path:
     root = Path(path)
     if not root.exists():
-        raise ValueError(f"dataset not found: {os.fspath(root)!r}")
+        raise ValueError(f"not a folder: {os.fspath(root)!r} does not exist")
     if not root.is_dir():
-        raise ValueError(f"dataset {os.fspath(root)!r} is not a folder")
+        raise ValueError(f"not a folder: {os.fspath(root)!r} is a file")
     return root
 
 
-def _images(folder: Path) -> dict:
-    """Stem → path of the images in ``folder``."""
-    return {p.stem: p for p in folder.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES and p.is_file()}
+def _dataset_name(root: Path) -> str:
+    return Path(os.path.abspath(root)).name
 
 
-def _color_folder(root: Path) -> Path | None:
-    return next((root / name for name in _COLOR_FOLDERS if (root / name).is_dir()), None)
+def _images(folder: Path, extensions=_IMAGE_EXTENSIONS) -> dict[str, Path]:
+    """stem -> path of the image files directly in ``folder`` (PNG preferred over JPEG for one stem)."""
+    out = {}
+    for p in sorted(folder.iterdir()):
+        if p.is_file() and p.suffix.lower() in extensions:
+            if p.stem not in out or p.suffix.lower() == ".png":
+                out[p.stem] = p
+    return out
 
 
-def _subfolder_frames(root: Path, intrinsics, depth_scale) -> list:
-    color_dir = _color_folder(root)
-    colors, depths = _images(color_dir), _images(root / "depth")
-    stems = sorted(colors.keys() & depths.keys(), key=_natural_key)
-    if not stems:
-        raise ValueError(f"dataset {os.fspath(root)!r}: no colour image in {color_dir.name}/ has a depth image "
-                         "with the same name in depth/")
-    return [FrameRef(stem, colors[stem], depths[stem], intrinsics, depth_scale) for stem in stems]
+def _first_dir(root: Path, names) -> Path | None:
+    return next((root / n for n in names if (root / n).is_dir()), None)
 
 
-def read_folder(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None) -> Sequence:
-    """Read a folder of ``{stem}_color.png`` / ``{stem}_depth.png`` pairs, or of ``rgb/`` + ``depth/`` images.
+def _has_subfolders(root: Path) -> bool:
+    return _first_dir(root, _COLOR_DIRS) is not None and _first_dir(root, _DEPTH_DIRS) is not None
+
+
+def _scan(root: Path) -> list[tuple[str, Path, Path, Path | None]]:
+    """(stem, colour, depth, ground truth or None) of every frame of a folder, in natural order of stems."""
+    frames = []
+    if _has_subfolders(root):
+        colors, depths = _images(_first_dir(root, _COLOR_DIRS)), _images(_first_dir(root, _DEPTH_DIRS))
+        gt_dir = _first_dir(root, _GT_DIRS)
+        gts = _images(gt_dir, (".png",)) if gt_dir is not None else {}
+        frames = [(stem, colors[stem], depths[stem], gts.get(stem)) for stem in colors.keys() & depths.keys()]
+    else:
+        files = _images(root)
+
+        def find(stem, suffixes):
+            return next((files[stem + s] for s in suffixes if stem + s in files), None)
+
+        for name in files:
+            if name.endswith("_depth"):
+                stem = name[: -len("_depth")]
+                color = find(stem, _COLOR_SUFFIXES)
+                if color is not None:
+                    frames.append((stem, color, files[name], find(stem, _GT_SUFFIXES)))
+    if not frames:
+        raise ValueError(f"no frames in {os.fspath(root)!r}: expected rgb/ and depth/ sub-folders with matching file "
+                         "names, <stem>_color.png and <stem>_depth.png files, or a TUM sequence's rgb.txt and depth.txt")
+    return sorted(frames, key=lambda f: _natural_key(f[0]))
+
+
+def _image_size(path: Path) -> tuple[int, int] | None:
+    from PIL import Image
+
+    try:
+        with Image.open(path) as image:
+            return image.size
+    except Exception:  # noqa: BLE001 - an unreadable image is reported when the frame is read
+        return None
+
+
+def _folder_frames(root: Path, camera: _Camera) -> list[FrameRef]:
+    dataset, primesense = _dataset_name(root), Intrinsics.primesense()
+    out = []
+    for stem, color, depth, gt in _scan(root):
+        sidecar = root / f"{stem}.json"
+        meta = _read_json(sidecar, "sidecar") if sidecar.is_file() else {}
+        intrinsics, scale = camera(meta, sidecar)
+        if intrinsics is None:
+            size = _image_size(color)
+            if size is not None and size != (primesense.width, primesense.height):
+                raise ValueError(
+                    f"no camera for frame {stem!r} of {os.fspath(root)!r} ({size[0]}×{size[1]}; Open3D's default "
+                    "camera is 640×480 only): pass intrinsics or a camera, or add intrinsics.json to the folder or "
+                    f"an \"intrinsics\" object to {stem}.json")
+            intrinsics = primesense
+        info = sidecar if gt is not None and "kinds" in meta else None
+        out.append(FrameRef(dataset, stem, color, depth, intrinsics, scale, gt, info))
+    return out
+
+
+def _with_trajectory(frames: list, root: Path) -> list:
+    poses = read_trajectory_log(root / "trajectory.log")
+    if len(poses) != len(frames):
+        raise ValueError(f"dataset {os.fspath(root)!r}: trajectory.log has {len(poses)} poses for {len(frames)} frames")
+    return [dataclasses.replace(f, pose=pose) for f, pose in zip(frames, poses)]
+
+
+def read_folder(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None,
+                with_gt: bool = False) -> Sequence:
+    """The frames of a folder of colour, depth and (optionally) ground-truth images.
+
+    See the module documentation for the two layouts (sub-folders, or flat ``{stem}_color.png`` /
+    ``{stem}_depth.png`` pairs with optional ``{stem}.json`` sidecars).
 
     Parameters
     ----------
     path : str or path-like
     intrinsics : Intrinsics, dict, JSON path or open3d PinholeCameraIntrinsic, optional
+        The camera of every frame. Otherwise, in order: each frame's sidecar, the folder's
+        ``intrinsics.json``, ``camera``, Open3D's PrimeSense default (640×480 frames only).
     camera : str, optional
-        A name from :data:`CAMERAS`, instead of ``intrinsics``.
+        A name from :data:`CAMERAS`, used for frames without a sidecar or ``intrinsics.json``
+        camera (not together with ``intrinsics``).
     depth_scale : float, optional
-        Raw depth units per metre (default: each frame's sidecar, else 1000).
+        Raw depth units per metre (default: the sidecar's, else ``intrinsics.json``'s, else 1000).
+    with_gt : bool
+        Keep only the frames that have a ground-truth image.
 
     Returns
     -------
-    Sequence
-        Frames in natural order of their stems; poses from a ``trajectory.log`` when present.
+    Sequence of FrameRef
+        In natural order of the stems (``f2`` before ``f10``); ``id`` is ``"<folder name>/<stem>"``,
+        ``name`` the stem; poses from a ``trajectory.log`` when present.
+
+    Raises
+    ------
+    ValueError
+        The folder does not exist, holds no frame, has a bad sidecar, trajectory or depth scale,
+        or a frame that is not 640×480 has no camera.
     """
     root = _check_root(path)
-    intr = _as_intrinsics(intrinsics, camera) or _folder_intrinsics(root)
-    if _color_folder(root) is not None and (root / "depth").is_dir():
-        frames = _subfolder_frames(root, intr, depth_scale)
-    else:
-        colors = {p.name[: -len("_color.png")]: p for p in root.glob("*_color.png")}
-        stems = sorted((stem for stem in colors if (root / f"{stem}_depth.png").is_file()), key=_natural_key)
-        if not stems:
-            raise ValueError(f"dataset {os.fspath(root)!r}: no *_color.png / *_depth.png pair, no rgb/ + depth/ "
-                             "subfolders, no TUM rgb.txt/depth.txt")
-        frames = []
-        for stem in stems:
-            sidecar = root / f"{stem}.json"
-            frames.append(FrameRef(stem, colors[stem], root / f"{stem}_depth.png", intr, depth_scale,
-                                   sidecar=sidecar if sidecar.is_file() else None))
+    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, 1000.0))
     if (root / "trajectory.log").is_file():
-        frames = _with_poses(frames, read_trajectory_log(root / "trajectory.log"), root)
+        frames = _with_trajectory(frames, root)
+    if with_gt:
+        frames = [f for f in frames if f.gt is not None]
     return Sequence(root, "folder", frames)
 
 
-def read_icl(path, *, intrinsics=None, camera: str | None = None, depth_scale: float = 1000.0) -> Sequence:
-    """Read an ICL-NUIM / Open3D folder: ``rgb/`` (or ``image/``) + ``depth/``, ``trajectory.log``.
+def read_icl(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None) -> Sequence:
+    """Read an ICL-NUIM / Open3D folder: ``rgb/`` (or ``image/``, ...) + ``depth/``, ``trajectory.log``.
 
     Frames pair colour and depth images by file stem; the k-th pose of ``trajectory.log`` is the
-    k-th frame's (natural order). Intrinsics: given, else ``intrinsics.json``, else PrimeSense.
+    k-th frame's (natural order). Camera and depth scale as :func:`read_folder`.
     """
     root = _check_root(path)
-    if _color_folder(root) is None or not (root / "depth").is_dir():
+    if not _has_subfolders(root):
         raise ValueError(f"dataset {os.fspath(root)!r}: an ICL-NUIM folder needs rgb/ (or image/) and depth/ subfolders")
     if not (root / "trajectory.log").is_file():
         raise ValueError(f"dataset {os.fspath(root)!r}: no trajectory.log")
-    intr = _as_intrinsics(intrinsics, camera) or _folder_intrinsics(root)
-    frames = _subfolder_frames(root, intr, depth_scale)
-    return Sequence(root, "icl", _with_poses(frames, read_trajectory_log(root / "trajectory.log"), root))
-
-
-def _with_poses(frames: list, poses: np.ndarray, root: Path) -> list:
-    if len(poses) != len(frames):
-        raise ValueError(f"dataset {os.fspath(root)!r}: trajectory.log has {len(poses)} poses for {len(frames)} frames")
-    return [FrameRef(f.id, f.color, f.depth, f.intrinsics, f.depth_scale, pose, f.timestamp, f.sidecar)
-            for f, pose in zip(frames, poses)]
+    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, 1000.0))
+    return Sequence(root, "icl", _with_trajectory(frames, root))
 
 
 def read_trajectory_log(path) -> np.ndarray:
@@ -347,7 +521,7 @@ def _tum_camera(root: Path) -> Intrinsics | None:
     return CAMERAS[f"tum_fr{match.group(1)}"] if match else None
 
 
-def read_tum(path, *, intrinsics=None, camera: str | None = None, depth_scale: float = 5000.0,
+def read_tum(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None,
              max_difference: float = 0.02) -> Sequence:
     """Read a TUM RGB-D sequence folder (``rgb.txt``, ``depth.txt``, optional ``groundtruth.txt``).
 
@@ -355,25 +529,27 @@ def read_tum(path, *, intrinsics=None, camera: str | None = None, depth_scale: f
     ----------
     path : str or path-like
     intrinsics, camera : optional
-        As :func:`read_folder`; default ``intrinsics.json`` in the folder, else the calibration
-        of the sensor in the folder name (``rgbd_dataset_freiburg1_xyz`` → ``tum_fr1``).
-    depth_scale : float
-        Raw depth units per metre; TUM's depth PNGs use 5000.
+        As :func:`read_folder`: ``intrinsics``, else ``intrinsics.json`` in the folder, else
+        ``camera``, else the calibration of the sensor in the folder name
+        (``rgbd_dataset_freiburg1_xyz`` → ``tum_fr1``).
+    depth_scale : float, optional
+        Raw depth units per metre (default: ``intrinsics.json``'s, else 5000, TUM's).
     max_difference : float
         Largest time difference (s) between an associated colour and depth image, and between
         a colour image and its ground-truth pose.
 
     Returns
     -------
-    Sequence
-        One frame per associated pair, ids the colour timestamps; poses from ``groundtruth.txt``
+    Sequence of FrameRef
+        One frame per associated pair, names the colour timestamps; poses from ``groundtruth.txt``
         (nearest within ``max_difference``, else None).
     """
     root = _check_root(path)
     for name in ("rgb.txt", "depth.txt"):
         if not (root / name).is_file():
             raise ValueError(f"dataset {os.fspath(root)!r}: a TUM sequence needs {name}")
-    intr = _as_intrinsics(intrinsics, camera) or _folder_intrinsics(root) or _tum_camera(root)
+    intr, scale = _Camera(root, intrinsics, camera, depth_scale, 5000.0)({}, None)
+    intr = intr or _tum_camera(root)
     if intr is None:
         raise ValueError(f"dataset {os.fspath(root)!r}: cannot tell the TUM camera from the folder name; "
                          f"give intrinsics or a camera ({', '.join(c for c in CAMERAS if c.startswith('tum'))})")
@@ -391,8 +567,9 @@ def read_tum(path, *, intrinsics=None, camera: str | None = None, depth_scale: f
             raise ValueError(f"{os.fspath(root / 'groundtruth.txt')}: poses must be 7 numbers") from None
         for k, g in associate(rgb_t[pairs[:, 0]], gt_t, max_difference):
             poses[k] = _quaternion_pose(gt[g])
-    frames = [FrameRef(rgb_files[i][0], root / rgb_files[i][1], root / depth_files[j][1], intr, depth_scale, pose,
-                       float(rgb_t[i]))
+    dataset = _dataset_name(root)
+    frames = [FrameRef(dataset, rgb_files[i][0], root / rgb_files[i][1], root / depth_files[j][1], intr, scale,
+                       pose=pose, timestamp=float(rgb_t[i]))
               for (i, j), pose in zip(pairs, poses)]
     return Sequence(root, "tum", frames)
 
@@ -408,12 +585,11 @@ def open_dataset(path, kind: str | None = None, *, intrinsics=None, camera: str 
     if kind is None:
         if (root / "rgb.txt").is_file() and (root / "depth.txt").is_file():
             kind = "tum"
-        elif (root / "trajectory.log").is_file() and _color_folder(root) is not None and (root / "depth").is_dir():
+        elif (root / "trajectory.log").is_file() and _has_subfolders(root):
             kind = "icl"
         else:
             kind = "folder"
     readers = {"folder": read_folder, "tum": read_tum, "icl": read_icl}
     if kind not in readers:
         raise ValueError(f"unknown dataset kind {kind!r}: expected one of {', '.join(readers)}")
-    extra = {} if depth_scale is None else {"depth_scale": depth_scale}
-    return readers[kind](root, intrinsics=intrinsics, camera=camera, **extra)
+    return readers[kind](root, intrinsics=intrinsics, camera=camera, depth_scale=depth_scale)
