@@ -1,4 +1,4 @@
-"""TSDF fusion of masked scenecut3d frames with Open3D's VoxelBlockGrid (shared by the examples).
+"""What the fusion examples share: arguments, posed frames, and TSDF fusion of masked frames.
 
 Open3D's legacy ``pipelines.integration.ScalableTSDFVolume`` extracts empty meshes with the
 open3d-cpu 0.20 wheel (even for a flat wall), so the examples use its tensor replacement.
@@ -6,9 +6,54 @@ open3d-cpu 0.20 wheel (even for a flat wall), so the examples use its tensor rep
 
 from __future__ import annotations
 
+import argparse
+import sys
+from pathlib import Path
+
 import numpy as np
 import open3d as o3d
 import open3d.core as o3c
+
+
+from scenecut3d.datasets import open_dataset
+
+DEFAULT_DATASET = Path(__file__).resolve().parents[2] / "shared" / "data" / "synthetic" / "iclnuim_livingroom1"
+
+
+def fusion_parser(description: str, default_output: str) -> argparse.ArgumentParser:
+    """The arguments every fusion example takes: the sequence, the output folder, frame selection and TSDF sizes."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("dataset", nargs="?", type=Path, default=DEFAULT_DATASET,
+                        help="sequence folder with poses (default: %(default)s)")
+    parser.add_argument("-o", "--output", type=Path, default=Path(default_output), help="output folder (default: %(default)s)")
+    parser.add_argument("--max-frames", type=int, help="integrate only the first N frames (after --step)")
+    parser.add_argument("--step", type=int, default=1, help="use every STEP-th frame (default 1)")
+    parser.add_argument("--voxel", type=float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
+    parser.add_argument("--sdf-trunc", type=float, default=0.04, help="TSDF truncation in metres (default 0.04)")
+    parser.add_argument("--depth-trunc", type=float, default=6.0, help="ignore depth beyond this, metres (default 6)")
+    parser.add_argument("--min-weight", type=float, default=3.0,
+                        help="keep surface seen at least this many times (default 3, Open3D's)")
+    return parser
+
+
+def posed_frames(args) -> list:
+    """The selected frames of ``args.dataset`` that have a pose; ValueError when there are none."""
+    if args.step < 1 or (args.max_frames is not None and args.max_frames < 1):
+        raise ValueError("--step and --max-frames must be positive")
+    frames = [f for f in open_dataset(args.dataset).frames[::args.step] if f.pose is not None][:args.max_frames]
+    if not frames:
+        raise ValueError(f"no frame of {args.dataset} has a pose")
+    return frames
+
+
+def write_mesh(volume: "TSDFVolume", path: Path, min_weight: float) -> bool:
+    """Write the volume's mesh to ``path`` and say so; False (with a message) when Open3D cannot write it."""
+    mesh = volume.mesh(min_weight)
+    if not o3d.io.write_triangle_mesh(str(path), mesh):
+        print(f"error: cannot write {path}", file=sys.stderr)
+        return False
+    print(f"wrote {path}: {len(mesh.vertices)} vertices, {len(mesh.triangles)} triangles")
+    return True
 
 
 class TSDFVolume:

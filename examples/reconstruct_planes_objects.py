@@ -18,20 +18,14 @@ Example::
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
-import open3d as o3d
-from _tsdf import TSDFVolume
+from _tsdf import TSDFVolume, fusion_parser, posed_frames, write_mesh
 
 from scenecut3d import SceneCut
-from scenecut3d.datasets import open_dataset
 from scenecut3d.export import write_json
-
-DEFAULT_DATASET = Path(__file__).resolve().parents[2] / "shared" / "data" / "synthetic" / "iclnuim_livingroom1"
 
 
 def world_summary(seg, pose: np.ndarray) -> dict:
@@ -53,34 +47,12 @@ def world_summary(seg, pose: np.ndarray) -> dict:
     return {"planes": planes, "objects": objects}
 
 
-def parse_args(argv):
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("dataset", nargs="?", type=Path, default=DEFAULT_DATASET,
-                        help="sequence folder with poses (default: %(default)s)")
-    parser.add_argument("-o", "--output", type=Path, default=Path("reconstruction"), help="output folder (default: %(default)s)")
-    parser.add_argument("--max-frames", type=int, help="integrate only the first N frames (after --step)")
-    parser.add_argument("--step", type=int, default=1, help="use every STEP-th frame (default 1)")
-    parser.add_argument("--voxel", type=float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
-    parser.add_argument("--sdf-trunc", type=float, default=0.04, help="TSDF truncation in metres (default 0.04)")
-    parser.add_argument("--depth-trunc", type=float, default=6.0, help="ignore depth beyond this, metres (default 6)")
-    parser.add_argument("--min-weight", type=float, default=3.0,
-                        help="keep surface seen at least this many times (default 3, Open3D's)")
-    args = parser.parse_args(argv)
-    if args.step < 1 or (args.max_frames is not None and args.max_frames < 1):
-        parser.error("--step and --max-frames must be positive")
-    return args
-
-
 def main(argv=None) -> int:
-    args = parse_args(argv)
+    args = fusion_parser(__doc__.split("\n\n")[0], "reconstruction").parse_args(argv)
     try:
-        sequence = open_dataset(args.dataset)
+        frames = posed_frames(args)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
-        return 2
-    frames = [f for f in sequence.frames[::args.step] if f.pose is not None][:args.max_frames]
-    if not frames:
-        print(f"error: no frame of {args.dataset} has a pose", file=sys.stderr)
         return 2
     args.output.mkdir(parents=True, exist_ok=True)
 
@@ -95,13 +67,9 @@ def main(argv=None) -> int:
         planes.integrate(frame, kinds == 1, ref.pose)
         objects.integrate(frame, kinds == 2, ref.pose)
         world[ref.name] = world_summary(seg, ref.pose)
-    for name, vol in (("planes", planes), ("objects", objects)):
-        mesh = vol.mesh(args.min_weight)
-        path = args.output / f"{name}_mesh.ply"
-        if not o3d.io.write_triangle_mesh(str(path), mesh):
-            print(f"error: cannot write {path}", file=sys.stderr)
+    for name, volume in (("planes", planes), ("objects", objects)):
+        if not write_mesh(volume, args.output / f"{name}_mesh.ply", args.min_weight):
             return 1
-        print(f"wrote {path}: {len(mesh.vertices)} vertices, {len(mesh.triangles)} triangles")
     write_json(args.output / "segments_world.json", world)
     print(f"wrote {args.output / 'segments_world.json'}; {len(frames)} frames in {time.perf_counter() - start:.1f} s")
     return 0

@@ -396,7 +396,7 @@ class _Layout:
     def __init__(self, seed, n_objects, variant=0):
         rng = np.random.default_rng([seed, 0x5CE7E, variant])
         self.seed, self.variant, self.rng = seed, variant, rng
-        b = self.b = _Builder()
+        self.b = _Builder()
         lx, ly, hz = rng.uniform(3.0, 6.0), rng.uniform(3.0, 6.0), rng.uniform(2.4, 3.0)
         self.room = (lx, ly, hz)
         self._room(lx, ly, hz)
