@@ -8,13 +8,11 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release)
 endif()
-# No -march=native / AVX: Debian's PCL is built without them and mismatched Eigen alignment
-# segfaults. Refuse flags that would bring them in from the environment.
+# Debian's PCL is built without AVX; code generated for the host CPU or for AVX mismatches Eigen's
+# alignment and segfaults. Refuse such flags coming from the environment.
 foreach(flags_var CMAKE_CXX_FLAGS CMAKE_CXX_FLAGS_RELEASE CMAKE_CXX_FLAGS_RELWITHDEBINFO)
-  if("${${flags_var}}" MATCHES "-march=native|-mavx|-march=x86-64-v[34]")
+  if("${${flags_var}}" MATCHES "-march=(native|x86-64-v[34])|-m(avx|fma)")
     message(FATAL_ERROR "${flags_var}='${${flags_var}}': AVX code generation breaks Eigen alignment with Debian's PCL")
-  elseif("${${flags_var}}" MATCHES "-march=")
-    message(WARNING "${flags_var}='${${flags_var}}': -march must not enable AVX (Debian's PCL is built without it)")
   endif()
 endforeach()
 
