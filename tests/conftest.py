@@ -13,6 +13,9 @@ Treat the returned objects as read-only (they are shared by every test of the se
 
 from __future__ import annotations
 
+import threading
+import time
+
 import pytest
 
 from scenecut3d.config import SceneCutConfig
@@ -60,3 +63,35 @@ def small_segmentation(small_frame):
     from scenecut3d import SceneCut
 
     return SceneCut()(small_frame)
+
+
+@pytest.fixture
+def ticks_during():
+    """``ticks_during(call, repeats, margin)``: how often a Python ticker thread ran inside the calls.
+
+    A native call that holds the GIL leaves no tick strictly inside its window (``margin`` seconds
+    in from either end), so a positive count shows the GIL was released.
+    """
+
+    def count(call, repeats: int = 1, margin: float = 0.002) -> int:
+        ticks, stop = [], threading.Event()
+
+        def ticker():
+            while not stop.is_set():
+                ticks.append(time.perf_counter())
+                time.sleep(0.001)
+
+        thread = threading.Thread(target=ticker)
+        thread.start()
+        try:
+            windows = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                call()
+                windows.append((start, time.perf_counter()))
+        finally:
+            stop.set()
+            thread.join()
+        return sum(1 for t in ticks for s, e in windows if s + margin < t < e - margin)
+
+    return count

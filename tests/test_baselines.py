@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -400,7 +399,7 @@ def test_lccp_python_checks(kwargs):
         LCCP(**kwargs)
 
 
-def test_lccp_threads_and_gil(small_frame, room):
+def test_lccp_threads_and_gil(small_frame, room, ticks_during):
     frames = [small_frame, room[0]]
     expected = [_native.lccp_segmentation(f.xyz, f.color) for f in frames]
     results, errors = [None] * 4, []
@@ -424,20 +423,4 @@ def test_lccp_threads_and_gil(small_frame, room):
         for a, b in zip(got, expected[i % 2]):
             np.testing.assert_array_equal(a, b)
     # The GIL is released: a ticker thread keeps running during the call.
-    ticks, stop = [], threading.Event()
-
-    def ticker():
-        while not stop.is_set():
-            ticks.append(time.perf_counter())
-            time.sleep(0.001)
-
-    thread = threading.Thread(target=ticker)
-    thread.start()
-    try:
-        start = time.perf_counter()
-        _native.lccp_segmentation(room[0].xyz, room[0].color)
-        end = time.perf_counter()
-    finally:
-        stop.set()
-        thread.join()
-    assert sum(1 for t in ticks if start + 0.005 < t < end - 0.005) > 0
+    assert ticks_during(lambda: _native.lccp_segmentation(room[0].xyz, room[0].color), margin=0.005) > 0

@@ -8,7 +8,6 @@ is released: another Python thread keeps running while a native call is in progr
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -125,28 +124,9 @@ def test_errors_from_threads_are_exceptions(inputs):
     assert len(errors) == N_THREADS
 
 
-def test_gil_is_released_during_native_work():
+def test_gil_is_released_during_native_work(ticks_during):
     # A 640×480 covariance normal estimation takes tens of milliseconds in C++. If the GIL were
     # held, the ticker thread could not run at all between the call's start and end.
     u, v = np.meshgrid(np.arange(640.0), np.arange(480.0))
     xyz = np.stack([(u - 319.5) / 525 * 2, (v - 239.5) / 525 * 2, np.full(u.shape, 2.0)], -1).astype(np.float32)
-    ticks, stop = [], threading.Event()
-
-    def ticker():
-        while not stop.is_set():
-            ticks.append(time.perf_counter())
-            time.sleep(0.001)
-
-    thread = threading.Thread(target=ticker)
-    thread.start()
-    try:
-        windows = []
-        for _ in range(5):
-            start = time.perf_counter()
-            _native.integral_normals(xyz)
-            windows.append((start, time.perf_counter()))
-    finally:
-        stop.set()
-        thread.join()
-    inside = sum(1 for t in ticks for s, e in windows if s + 0.002 < t < e - 0.002)
-    assert inside > 0
+    assert ticks_during(lambda: _native.integral_normals(xyz), repeats=5) > 0
