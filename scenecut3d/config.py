@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,6 +99,15 @@ class SceneCutConfig:
     normal_smoothing_size, max_depth_change_factor : float
         PCL integral-image normal estimation parameters (pixels of the working resolution;
         relative depth change).
+    boundary_model : str, optional
+        The boundary detector: None for the project's default, ``"geometric"`` for the
+        hand-crafted :class:`~scenecut3d.boundary.GeometricBoundaryDetector`, or the path of an
+        ONNX model run by :class:`~scenecut3d.boundary.OnnxBoundaryDetector` (its preprocessing read
+        from the model's metadata, see ``docs/boundary_models.md``).
+    boundary_fusion_weight : float
+        Weight ``w`` in [0, 1] of the geometric cues (depth jumps, depth holes, normal bends) fused
+        into a learned boundary map: ``p = 1 - (1 - p_learned)(1 - w p_geometric)``. 0 uses the
+        model's map alone.
     """
 
     sigma_d: float = 0.02
@@ -125,12 +135,20 @@ class SceneCutConfig:
     boundary_quantization: int = 64
     normal_smoothing_size: float = 10.0
     max_depth_change_factor: float = 0.02
+    boundary_model: str | None = None
+    boundary_fusion_weight: float = 0.5
 
     def __post_init__(self):
         positive = ("objectness_scale", "pcl_plane_angle", "sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness",
                     "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle")
+        if self.boundary_model is not None:
+            if not isinstance(self.boundary_model, (str, os.PathLike)) or not os.fspath(self.boundary_model):
+                raise TypeError(f"SceneCutConfig.boundary_model must be None, 'geometric' or a model path, got {self.boundary_model!r}")
+            object.__setattr__(self, "boundary_model", os.fspath(self.boundary_model))
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
+            if field.name == "boundary_model":
+                continue
             if field.type in (bool, "bool"):
                 if not isinstance(value, bool):
                     raise TypeError(f"SceneCutConfig.{field.name} must be True or False, got {value!r}")
@@ -151,6 +169,8 @@ class SceneCutConfig:
             raise ValueError("SceneCutConfig.min_plane_normal_agreement must lie in [0, 1]")
         if self.working_max_pixels < 64:
             raise ValueError("SceneCutConfig.working_max_pixels must be at least 64")
+        if not 0 <= self.boundary_fusion_weight <= 1:
+            raise ValueError("SceneCutConfig.boundary_fusion_weight must lie in [0, 1]")
         if self.boundary_quantization < 2:
             raise ValueError("SceneCutConfig.boundary_quantization must be at least 2")
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from concurrent.futures import ThreadPoolExecutor
 
-from .boundary import BoundaryDetector, GeometricBoundaryDetector
+from .boundary import BoundaryDetector, detector_from_config
 from .config import SceneCutConfig
 from .energies import propose_planes, score_nodes
 from .frame import as_frame
@@ -32,7 +32,9 @@ class SceneCut:
     ----------
     config : SceneCutConfig, optional
     boundary_detector : callable, optional
-        ``detector(frame, normals) -> BoundaryMap``; defaults to :class:`GeometricBoundaryDetector`.
+        ``detector(frame, normals) -> BoundaryMap``; defaults to the detector that
+        ``config.boundary_model`` names (:func:`scenecut3d.boundary.detector_from_config`), built
+        once here.
 
     Examples
     --------
@@ -47,7 +49,7 @@ class SceneCut:
         if config is not None and not isinstance(config, SceneCutConfig):
             raise TypeError(f"config must be a SceneCutConfig, got {type(config).__name__}")
         self.config = config or SceneCutConfig()
-        self.boundary_detector = boundary_detector or GeometricBoundaryDetector()
+        self.boundary_detector = boundary_detector or detector_from_config(self.config)
 
     def __call__(self, data, intrinsic=None, depth_scale: float | None = None) -> Segmentation:
         """Segment a frame: an Open3D ``RGBDImage``, a ``(color, depth)`` pair or a :class:`Frame`."""

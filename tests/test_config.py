@@ -14,12 +14,13 @@ FIELDS = {f.name: f for f in dataclasses.fields(SceneCutConfig)}
 BOOL_FIELDS = [name for name, f in FIELDS.items() if f.type in (bool, "bool")]
 INT_FIELDS = [name for name, f in FIELDS.items() if f.type in (int, "int")]
 FLOAT_FIELDS = [name for name, f in FIELDS.items() if f.type in (float, "float")]
+PATH_FIELDS = ["boundary_model"]
 POSITIVE = ["sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness", "pcl_plane_angle",
             "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle", "objectness_scale"]
 
 
 def test_every_field_has_a_known_type():
-    assert set(BOOL_FIELDS) | set(INT_FIELDS) | set(FLOAT_FIELDS) == set(FIELDS)
+    assert set(BOOL_FIELDS) | set(INT_FIELDS) | set(FLOAT_FIELDS) | set(PATH_FIELDS) == set(FIELDS)
     assert {"depth_noise", "pcl_plane_candidates"} <= set(BOOL_FIELDS)
     assert {"min_plane_inliers", "min_object_pixels", "max_object_pixels", "working_max_pixels"} <= set(INT_FIELDS)
 
@@ -55,6 +56,20 @@ def test_zero_raises_for_scales(name):
 def test_non_numbers_raise_type_error(name, bad):
     with pytest.raises(TypeError, match=name):
         SceneCutConfig(**{name: bad})
+
+
+def test_boundary_model_is_none_a_name_or_a_path(tmp_path):
+    assert SceneCutConfig().boundary_model is None
+    assert SceneCutConfig(boundary_model=tmp_path / "m.onnx").boundary_model == str(tmp_path / "m.onnx")
+    for bad in (3, "", b"m.onnx"):
+        with pytest.raises(TypeError, match="boundary_model"):
+            SceneCutConfig(boundary_model=bad)
+
+
+@pytest.mark.parametrize("weight", [-0.1, 1.5])
+def test_fusion_weight_lies_in_the_unit_interval(weight):
+    with pytest.raises(ValueError, match="boundary_fusion_weight"):
+        SceneCutConfig(boundary_fusion_weight=weight)
 
 
 @pytest.mark.parametrize("name", INT_FIELDS)
