@@ -2,7 +2,8 @@
 
 Class-balanced logistic regression of "this pixel touches an instance border" on the detector's
 cue features (``scenecut3d.boundary.geometric.cue_features``), on generated 640×480 scenes at
-the pipeline's working resolution (``SceneCutConfig.working_max_pixels``).
+the pipeline's working resolution (``SceneCutConfig.working_max_pixels``); a second fit on the
+depth and normal cues alone gives the "discontinuity" model that learned colour maps are fused with.
 Writes ``scenecut3d/boundary/geometric_weights.json`` and prints the fit on held-out scenes.
 
     python tools/fit_boundary_weights.py                 # the committed weights
@@ -20,7 +21,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from scenecut3d import SceneCutConfig
-from scenecut3d.boundary.geometric import CUE_NAMES, boundary_cues, cue_features
+from scenecut3d.boundary.geometric import CUE_NAMES, GEOMETRIC_CUE_NAMES, boundary_cues, cue_features
 from scenecut3d.datasets.synthetic import generate_scene
 from scenecut3d.geometry import estimate_normals
 from scenecut3d.hierarchy import reduction_factor
@@ -91,15 +92,19 @@ def main(argv=None):
     train = [scene_samples(1000 + i, rng) for i in range(args.train)]
     test = [scene_samples(5000 + i, rng) for i in range(args.test)]
     x, y = np.concatenate([t[0] for t in train]), np.concatenate([t[1] for t in train])
-    w, b = fit(x, y)
     xt, yt = np.concatenate([t[0] for t in test]), np.concatenate([t[1] for t in test])
-    print(f"{len(y)} training pixels; balanced accuracy train {balanced_accuracy(x, y, w, b):.3f}, "
-          f"held-out {balanced_accuracy(xt, yt, w, b):.3f}")
-    for name, value in zip(CUE_NAMES, w):
-        print(f"  {name:10s} {value:+.3f}")
-    print(f"  {'bias':10s} {b:+.3f}")
-    args.out.write_text(json.dumps({
-        "features": list(CUE_NAMES), "weights": [round(float(v), 5) for v in w], "bias": round(float(b), 5),
+    models = {}
+    for model, names in (("full", CUE_NAMES), ("discontinuity", GEOMETRIC_CUE_NAMES)):
+        columns = [CUE_NAMES.index(name) for name in names]
+        w, b = fit(x[:, columns], y)
+        print(f"{model}: {len(y)} training pixels; balanced accuracy train {balanced_accuracy(x[:, columns], y, w, b):.3f}, "
+              f"held-out {balanced_accuracy(xt[:, columns], yt, w, b):.3f}")
+        for name, value in zip(names, w):
+            print(f"  {name:14s} {value:+.3f}")
+        print(f"  {'bias':14s} {b:+.3f}")
+        models[model] = {"features": list(names), "weights": [round(float(v), 5) for v in w], "bias": round(float(b), 5)}
+    args.out.write_text(json.dumps(models["full"] | {
+        "discontinuity": models["discontinuity"],
         "note": f"fitted by tools/fit_boundary_weights.py --train {args.train} --test {args.test} "
                 "(class-balanced logistic regression on synthetic scenes)",
     }, indent=1) + "\n")

@@ -3,6 +3,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
+import cv2
 import numpy as np
 
 from ..frame import Frame
@@ -39,6 +40,14 @@ class BoundaryMap:
     @property
     def shape(self) -> tuple[int, int]:
         return self.strength.shape
+
+
+def orientation_of(strength: np.ndarray) -> np.ndarray:
+    """Orientation of a boundary map's edges: the direction of its gradient after a σ = 1 px blur, radians."""
+    smooth = cv2.GaussianBlur(np.asarray(strength, dtype=np.float32), (0, 0), 1.0)
+    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+    return np.arctan2(gy, gx)
 
 
 @runtime_checkable

@@ -25,12 +25,13 @@ import cv2
 import numpy as np
 
 from ..frame import Frame
-from ._base import BoundaryMap
+from ._base import BoundaryMap, orientation_of
 
-__all__ = ["GeometricBoundaryDetector", "boundary_cues", "CUE_NAMES"]
+__all__ = ["GeometricBoundaryDetector", "boundary_cues", "color_cues", "geometric_cues", "CUE_NAMES", "GEOMETRIC_CUE_NAMES"]
 
 COLOR_SCALES = (1.0, 2.0, 4.0)
-CUE_NAMES = tuple(f"color_s{int(s)}" for s in COLOR_SCALES) + ("color_contrast", "disparity", "hole", "normal")
+GEOMETRIC_CUE_NAMES = ("disparity", "hole", "normal")
+CUE_NAMES = tuple(f"color_s{int(s)}" for s in COLOR_SCALES) + ("color_contrast",) + GEOMETRIC_CUE_NAMES
 CONTRAST_WINDOW_PX = 21
 NOMINAL_BASELINE_M = 0.075
 CUE_SMOOTHING_PX = 1.0
@@ -46,9 +47,8 @@ def _neighbour_max(values_u: np.ndarray, values_v: np.ndarray, shape) -> np.ndar
     return out
 
 
-def boundary_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
-    """The raw cue maps of the geometric detector, each (H, W) float32 and ≥ 0 (see module docstring)."""
-    h, w = frame.shape
+def color_cues(frame: Frame) -> dict[str, np.ndarray]:
+    """The colour cue maps (``color_s1``, ``color_s2``, ``color_s4``, ``color_contrast``), (H, W) float32 ≥ 0."""
     cues: dict[str, np.ndarray] = {}
     lab = cv2.cvtColor(frame.color.astype(np.float32) * np.float32(1 / 255), cv2.COLOR_RGB2Lab)
     for sigma in COLOR_SCALES:
@@ -59,7 +59,13 @@ def boundary_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
         cues[f"color_s{int(sigma)}"] = magnitude * np.float32(sigma * np.sqrt(2 * np.pi))
     fine = cues["color_s1"]
     cues["color_contrast"] = fine / (cv2.blur(fine, (CONTRAST_WINDOW_PX, CONTRAST_WINDOW_PX)) + np.float32(1.0))
+    return cues
 
+
+def geometric_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
+    """The depth and normal cue maps (``disparity``, ``hole``, ``normal``), (H, W) float32 ≥ 0."""
+    h, w = frame.shape
+    cues: dict[str, np.ndarray] = {}
     z = frame.depth
     valid = np.isfinite(z)
     disparity = np.where(valid, np.float32(frame.intrinsics.fx * NOMINAL_BASELINE_M) / np.where(valid, z, 1), 0)
@@ -84,10 +90,15 @@ def boundary_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
     return cues
 
 
-def cue_features(cues: dict[str, np.ndarray]) -> np.ndarray:
+def boundary_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
+    """The raw cue maps of the geometric detector, each (H, W) float32 and ≥ 0 (see module docstring)."""
+    return color_cues(frame) | geometric_cues(frame, normals)
+
+
+def cue_features(cues: dict[str, np.ndarray], names=CUE_NAMES) -> np.ndarray:
     """Stack the cues into the (H, W, F) feature array the logistic model reads (smoothed, log1p of unbounded cues)."""
     features = []
-    for name in CUE_NAMES:
+    for name in names:
         value = cues[name]
         if name not in ("hole", "color_contrast"):
             value = np.log1p(value)
@@ -106,8 +117,9 @@ class GeometricBoundaryDetector:
     Parameters
     ----------
     weights : dict, optional
-        ``{"features": [...], "weights": [...], "bias": b}``; defaults to the weights fitted on the
-        synthetic scenes (``geometric_weights.json``).
+        ``{"features": [...], "weights": [...], "bias": b}``, optionally with ``"discontinuity"``:
+        the same for the depth and normal cues alone (:meth:`discontinuity_probability`); defaults
+        to the weights fitted on the synthetic scenes (``geometric_weights.json``).
 
     Examples
     --------
@@ -128,12 +140,28 @@ class GeometricBoundaryDetector:
         self.bias = np.float32(weights["bias"])
         if self.weights.shape != (len(CUE_NAMES),):
             raise ValueError(f"expected {len(CUE_NAMES)} boundary weights, got {self.weights.shape}")
+        discontinuity = weights.get("discontinuity") or _load_default_weights()["discontinuity"]
+        if list(discontinuity.get("features", [])) != list(GEOMETRIC_CUE_NAMES) or len(discontinuity["weights"]) != len(GEOMETRIC_CUE_NAMES):
+            raise ValueError(f"discontinuity weights must be for the features {list(GEOMETRIC_CUE_NAMES)}")
+        self.discontinuity_weights = np.asarray(discontinuity["weights"], dtype=np.float32)
+        self.discontinuity_bias = np.float32(discontinuity["bias"])
 
     def __call__(self, frame: Frame, normals: np.ndarray) -> BoundaryMap:
         cues = boundary_cues(frame, normals)
         logit = cue_features(cues) @ self.weights + self.bias
         strength = 1.0 / (1.0 + np.exp(-logit))
-        smooth = cv2.GaussianBlur(strength, (0, 0), 1.0)
-        gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
-        gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
-        return BoundaryMap(strength, np.arctan2(gy, gx), cues)
+        return BoundaryMap(strength, orientation_of(strength), cues)
+
+    def discontinuity_probability(self, frame: Frame, normals: np.ndarray) -> tuple[np.ndarray, dict]:
+        """Boundary probability from the depth and normal cues alone, and those cues.
+
+        What a learned colour model is fused with: depth jumps, depth holes and normal bends are
+        instance borders whatever the colour does. A logistic model of its own on these cues
+        (``"discontinuity"`` in the weights), rescaled so that a pixel without any of them gets 0:
+        ``(p - p0) / (1 - p0)``, ``p0 = sigmoid(bias)``.
+        """
+        cues = geometric_cues(frame, normals)
+        logit = cue_features(cues, GEOMETRIC_CUE_NAMES) @ self.discontinuity_weights + self.discontinuity_bias
+        p = 1.0 / (1.0 + np.exp(-logit))
+        p0 = 1.0 / (1.0 + np.exp(-self.discontinuity_bias))
+        return np.clip((p - p0) / (1.0 - p0), 0.0, 1.0).astype(np.float32), cues
