@@ -1,32 +1,72 @@
-"""Batch segmentation of a dataset: every frame into its own output folder, resumable.
+"""Batch segmentation of a dataset: every frame into its own output folder, resumable, locally or on Dask.
 
 :func:`segment_dataset` segments every frame of a :class:`~scenecut3d.datasets.sequences.Sequence`
 (or a dataset folder) into ``OUT/<frame name>/`` (``labels.png``, ``overlay.png``,
 ``segments.json``, optionally PLYs and ``scene.glb``), written all at once by
 :func:`scenecut3d.export.write_outputs` with ``segments.json`` last. A frame whose ``segments.json``
 exists is finished and skipped, so an interrupted batch resumes where it stopped. A frame that
-fails (unreadable file, bad depth, ...) is recorded with its message and the batch goes on.
+fails (unreadable file, bad depth, full disk, a worker process that dies on it) is recorded with
+its message and the batch goes on.
 
-:func:`segment_frame` is the per-frame unit of work: a plain function of picklable arguments,
-run in-process or in a process pool (``workers``), and reusable by other executors.
+Engines
+-------
+``local`` (the default)
+    In this process, or in a pool of spawned worker processes: by default one per available CPU
+    core, but no more than one per 16 frames to segment (a process takes about as long to start as
+    ten frames take to segment), so small batches run in this process.
+``dask``
+    Tasks on a ``dask.distributed`` cluster: a given ``client``, a ``scheduler`` address, or a
+    ``LocalCluster`` started for the run. Needs the optional extra: ``pip install 'scenecut3d[dask]'``.
+
+Either way a task carries one :class:`~scenecut3d.datasets.sequences.FrameRef` (file paths and
+the camera) and returns one small :class:`FrameResult`: workers read the images and write the
+outputs themselves, by path, so the paths must be valid on every worker (a shared filesystem).
+Each worker process builds the pipeline, and loads any boundary model, once per configuration.
+
+:func:`segment_frame` is the unit of work: a plain function of picklable arguments, usable by
+other executors too.
 """
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures
+import contextlib
+import dataclasses
+import functools
+import itertools
 import multiprocessing
 import os
+import re
 import sys
+import threading
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["FrameResult", "BatchSummary", "segment_frame", "segment_dataset", "SUMMARY_FILE"]
+__all__ = ["FrameResult", "BatchSummary", "segment_frame", "segment_dataset", "default_workers", "SUMMARY_FILE",
+           "ENGINES", "DASK_INSTALL"]
 
 SUMMARY_FILE = "batch_summary.json"
+ENGINES = ("local", "dask")
+DASK_INSTALL = "pip install 'scenecut3d[dask]'"
 
-# One pipeline per process, built on first use (SceneCut holds no per-frame state).
+# One pipeline per process and configuration, built on first use (SceneCut holds no per-frame state);
+# the lock makes the threads of one Dask worker share a single build.
 _pipelines: dict = {}
+_pipelines_lock = threading.Lock()
+
+# Temporary files of scenecut3d.export.atomic_paths (".<name>.<random><suffix>"), which a process
+# killed while writing leaves behind.
+_TEMPORARY_FILE = re.compile(r"\.(?:labels\.png|overlay\.png|segments\.json|scene\.glb|(?:plane|object)_\d{3,}\.ply"
+                             r"|" + re.escape(SUMMARY_FILE) + r")\.\w+\.(?:png|json|glb|ply)")
+
+# Frames per worker process at least, by default: starting one (imports, pipeline) costs about as
+# much as segmenting ten frames.
+_FRAMES_PER_PROCESS = 16
+
+_WORKER_DIED = "its worker process died while segmenting it (a crash, out of memory or killed)"
 
 
 @dataclass
@@ -68,13 +108,16 @@ class BatchSummary:
     results : list of FrameResult
         In the dataset's frame order.
     elapsed : float
-        Wall-clock seconds of the whole batch.
+        Wall-clock seconds of the whole batch, starting workers included.
+    engine : str
+        Where the frames ran: ``"local, 4 processes"``, ``"dask tcp://10.0.0.5:8786, 32 workers"``.
     """
 
     dataset: str
     output: Path
     results: list = field(default_factory=list)
     elapsed: float = 0.0
+    engine: str = "local"
 
     def _with(self, status: str) -> list:
         return [r for r in self.results if r.status == status]
@@ -101,31 +144,60 @@ class BatchSummary:
         return not self.failed
 
     def to_dict(self) -> dict:
-        return {"dataset": self.dataset, "output": os.fspath(self.output), "frames": len(self.results),
-                "done": len(self.done), "skipped": len(self.skipped), "failed": len(self.failed),
-                "elapsed_s": self.elapsed, "frames_per_second": self.frames_per_second,
+        return {"dataset": self.dataset, "output": os.fspath(self.output), "engine": self.engine,
+                "frames": len(self.results), "done": len(self.done), "skipped": len(self.skipped),
+                "failed": len(self.failed), "elapsed_s": self.elapsed, "frames_per_second": self.frames_per_second,
                 "results": [r.to_dict() for r in self.results]}
 
     def report(self) -> str:
-        """A few lines for people: counts, speed, and every failed frame with its message."""
+        """A few lines for people: counts, speed, engine, and every failed frame with its message."""
         lines = [f"{len(self.results)} frames: {len(self.done)} segmented, {len(self.skipped)} already done, "
-                 f"{len(self.failed)} failed in {self.elapsed:.1f} s ({self.frames_per_second:.2f} frames/s)"]
+                 f"{len(self.failed)} failed in {self.elapsed:.1f} s ({self.frames_per_second:.2f} frames/s; {self.engine})"]
         lines += [f"failed {r.id}: {r.message}" for r in self.failed]
         return "\n".join(lines)
+
+
+def default_workers() -> int:
+    """The CPU cores this process may run on: the local engine's number of worker processes."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 def _pipeline(config):
     from .pipeline import SceneCut
 
     key = repr(config)
-    if key not in _pipelines:
-        _pipelines[key] = SceneCut(config)
-    return _pipelines[key]
+    with _pipelines_lock:
+        if key not in _pipelines:
+            _pipelines[key] = SceneCut(config)
+        return _pipelines[key]
+
+
+def _check_pipeline(config) -> None:
+    """Build (and keep) the pipeline of ``config`` here, raising what its construction raises."""
+    _pipeline(config)
+
+
+def _remove_temporary_files(folder: Path) -> None:
+    if folder.is_dir():
+        for path in folder.iterdir():
+            if _TEMPORARY_FILE.fullmatch(path.name):
+                path.unlink(missing_ok=True)
+
+
+def _message(error: Exception) -> str:
+    if isinstance(error, (ValueError, TypeError)):
+        return str(error)
+    return f"{type(error).__name__}: {error}"
 
 
 def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool = False,
                   overwrite: bool = False) -> FrameResult:
     """Segment one frame into ``out/<frame name>/``, never raising for a bad frame.
+
+    Temporary files that a process killed while writing this frame left in its folder are removed
+    first; a frame that fails leaves no new file behind.
 
     Parameters
     ----------
@@ -152,20 +224,44 @@ def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool =
     if not overwrite and (folder / "segments.json").is_file():
         return FrameResult(frame_ref.name, "skipped")
     try:
+        _remove_temporary_files(folder)
         seg = _pipeline(config)(frame_ref.frame())
         write_outputs(seg, folder, ply=ply, glb=glb)
-    except (ValueError, TypeError) as e:
-        return FrameResult(frame_ref.name, "failed", str(e), time.perf_counter() - start)
+    except OSError as e:
+        message = f"cannot write {os.fspath(folder)}: {e.strerror or e}" if e.errno else _message(e)
+        return _failed(frame_ref.name, folder, message, start)
     except Exception as e:  # noqa: BLE001 - a failing frame must not stop the batch
-        return FrameResult(frame_ref.name, "failed", f"{type(e).__name__}: {e}", time.perf_counter() - start)
+        return _failed(frame_ref.name, folder, _message(e), start)
     return FrameResult(frame_ref.name, "done", None, time.perf_counter() - start, len(seg.planes), len(seg.objects))
 
 
+def _failed(name: str, folder: Path, message: str, start: float) -> FrameResult:
+    with contextlib.suppress(OSError):
+        folder.rmdir()  # only when empty: what a killed earlier attempt created
+    return FrameResult(name, "failed", message, time.perf_counter() - start)
+
+
+def _positive_int(name: str, value, allow_none: bool = True) -> None:
+    if value is None and allow_none:
+        return
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError as e:
+        raise ImportError(f"the dask engine needs dask.distributed, which is not installed: {DASK_INSTALL}") from e
+    return distributed
+
+
 def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intrinsics=None, camera: str | None = None,
-                    depth_scale: float | None = None, workers: int = 1, progress: bool | None = None,
-                    ply: bool = False, glb: bool = False, overwrite: bool = False, max_frames: int | None = None,
+                    depth_scale: float | None = None, workers: int | None = None, engine: str | None = None,
+                    scheduler: str | None = None, client=None, progress: bool | None = None, ply: bool = False,
+                    glb: bool = False, overwrite: bool = False, max_frames: int | None = None,
                     on_result=None) -> BatchSummary:
-    """Segment every frame of a dataset into ``out/<frame name>/``.
+    """Segment every frame of a dataset into ``out/<frame name>/``, locally or on a Dask cluster.
 
     Parameters
     ----------
@@ -176,16 +272,30 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     out : path-like
         Output folder, created if needed; ``batch_summary.json`` is written into it at the end.
     config : SceneCutConfig, optional
-    workers : int
-        Frames segmented at once: 1 runs in this process, more in a pool of worker processes.
+        Checked before any frame runs: a configuration whose pipeline cannot be built (a missing
+        boundary model file) raises here, in this process (``local``) or on one worker (``dask``).
+    workers : int, optional
+        ``local``: frames segmented at once, 1 in this process, more in a pool of spawned worker
+        processes (never more than the frames to segment); default :func:`default_workers` (one
+        per available core), at most one per 16 frames to segment. ``dask`` without ``client`` or ``scheduler``: the worker processes of
+        the ``LocalCluster`` started for the run (one thread each; same default).
+    engine : {"local", "dask"}, optional
+        Default ``"dask"`` when ``client`` or ``scheduler`` is given, else ``"local"``.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``"tcp://HOST:8786"``); a client is opened for the run
+        and closed after it.
+    client : distributed.Client, optional
+        A client to submit to (left open).
     progress : bool, optional
-        Show a tqdm progress bar (frames/s) on stderr; by default only when stderr is a terminal.
+        Show a tqdm progress bar (frames/s), advanced as frames complete, on stderr; by default
+        only when stderr is a terminal.
     ply, glb, overwrite
         As :func:`segment_frame`; without ``overwrite``, finished frames are skipped.
     max_frames : int, optional
         Only the first ``max_frames`` frames.
     on_result : callable, optional
-        Called with each :class:`FrameResult` as it completes (in completion order).
+        Called in this process with each :class:`FrameResult` as it completes (skipped frames
+        first, then in completion order).
 
     Returns
     -------
@@ -195,16 +305,38 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     ------
     ValueError
         For a dataset that cannot be read, an output path that is a file, or bad options.
+    ImportError
+        For ``engine="dask"`` without ``dask.distributed`` installed.
+    OSError
+        When ``batch_summary.json`` cannot be written (the frames' outputs are complete; no
+        partial summary is left).
+
+    Notes
+    -----
+    Every frame is segmented exactly once per run and its files appear all at once: a frame whose
+    worker dies is run again (Dask reschedules its task; the local pool restarts and runs the
+    frames that were in flight one at a time, so the frame that kills its process fails alone),
+    and a repeated attempt replaces the same files with identical ones.
     """
     from tqdm import tqdm
 
     from .datasets.sequences import Sequence, open_dataset
     from .export import write_json
 
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    if max_frames is not None and (isinstance(max_frames, bool) or not isinstance(max_frames, int) or max_frames < 1):
-        raise ValueError(f"max_frames must be a positive integer, got {max_frames!r}")
+    _positive_int("workers", workers)
+    _positive_int("max_frames", max_frames)
+    if engine is None:
+        engine = "dask" if client is not None or scheduler is not None else "local"
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}: expected one of {', '.join(ENGINES)}")
+    if engine == "local" and (client is not None or scheduler is not None):
+        raise ValueError("a Dask scheduler or client needs the dask engine")
+    if client is not None and scheduler is not None:
+        raise ValueError("give a Dask scheduler address or a client, not both")
+    if workers is not None and (client is not None or scheduler is not None):
+        raise ValueError("workers sizes the local pool or a local Dask cluster, not a given scheduler or client")
+    if engine == "dask":
+        _import_distributed()
     if isinstance(dataset, Sequence):
         if any(v is not None for v in (kind, intrinsics, camera, depth_scale)):
             raise ValueError("kind, intrinsics, camera and depth_scale apply to a dataset folder, not to a Sequence")
@@ -216,41 +348,158 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     ids = [f.name for f in frames]
     if len(set(ids)) != len(ids):
         raise ValueError(f"dataset {os.fspath(dataset.root)!r} has duplicate frame names")
-    out = Path(out)
+    out = Path(out).absolute()  # workers may run in another directory
     if out.exists() and not out.is_dir():
         raise ValueError(f"output folder {os.fspath(out)!r} is occupied by a file")
     out.mkdir(parents=True, exist_ok=True)
+    _remove_temporary_files(out)  # a summary being written when an earlier run was killed
     if progress is None:
         progress = sys.stderr.isatty()
 
     results = {}
     start = time.perf_counter()
-    with tqdm(total=len(frames), unit="frame", desc="segmenting", disable=not progress, file=sys.stderr,
-              dynamic_ncols=True) as bar:
+    todo = [ref for ref in frames if overwrite or not (out / ref.name / "segments.json").is_file()]
+    names_todo = {ref.name for ref in todo}
+    skipped = [FrameResult(name, "skipped") for name in ids if name not in names_todo]
+    # The frames still to do are segmented even if a file appears meanwhile: a repeated attempt
+    # (after a worker died) then counts as done, not skipped.
+    task = functools.partial(segment_frame, out=out, config=config, ply=ply, glb=glb, overwrite=True)
+    with tqdm(total=len(frames), initial=len(skipped), unit="frame", desc="segmenting", disable=not progress,
+              file=sys.stderr, dynamic_ncols=True) as bar:
         def record(result):
             results[result.id] = result
             bar.update()
             if on_result is not None:
                 on_result(result)
 
-        options = {"ply": ply, "glb": glb, "overwrite": overwrite}
-        if workers == 1:
-            for ref in frames:
-                record(segment_frame(ref, out, config, **options))
+        for result in skipped:
+            results[result.id] = result
+            if on_result is not None:
+                on_result(result)
+        if engine == "local":
+            description = _run_local(todo, task, config, workers, record)
         else:
-            # spawn: native libraries (OpenMP, Open3D) are not fork-safe once loaded
-            context = multiprocessing.get_context("spawn")
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
-                futures = {pool.submit(segment_frame, ref, out, config, **options): ref.name for ref in frames}
-                try:
-                    for future in concurrent.futures.as_completed(futures):
-                        try:
-                            record(future.result())
-                        except concurrent.futures.process.BrokenProcessPool as e:
-                            record(FrameResult(futures[future], "failed", f"worker process died: {e}"))
-                except BaseException:
-                    pool.shutdown(wait=True, cancel_futures=True)
-                    raise
-    summary = BatchSummary(os.fspath(dataset.root), out, [results[i] for i in ids], time.perf_counter() - start)
-    write_json(out / SUMMARY_FILE, summary.to_dict())
+            description = _run_dask(todo, task, config, workers, scheduler, client, record)
+    summary = BatchSummary(os.fspath(dataset.root), out, [results[i] for i in ids], time.perf_counter() - start,
+                           description)
+    try:
+        write_json(out / SUMMARY_FILE, summary.to_dict())
+    except OSError as e:
+        raise OSError(e.errno, f"{summary.report().splitlines()[0]}, but the summary {os.fspath(out / SUMMARY_FILE)} "
+                               f"could not be written: {e.strerror or e}") from e
     return summary
+
+
+def _run_local(todo: list, task, config, workers: int | None, record) -> str:
+    """Run ``task`` over ``todo`` here or in a process pool; returns the engine's description."""
+    if not todo:
+        return "local"
+    _check_pipeline(config)
+    n = min(workers, len(todo)) if workers else min(default_workers(), -(-len(todo) // _FRAMES_PER_PROCESS))
+    if n == 1:
+        for ref in todo:
+            record(task(ref))
+        return "local, 1 process"
+    _run_pool(todo, task, config, n, record)
+    return f"local, {n} processes"
+
+
+def _run_pool(todo: list, task, config, n: int, record) -> None:
+    """Run ``task`` over ``todo`` in ``n`` spawned processes, at most ``2 n`` frames in flight.
+
+    Each pool first builds the pipeline of ``config`` in one worker: a ``ChildProcessError`` if
+    the workers cannot start at all.
+
+    A worker process that dies breaks the pool and every frame in flight with it. The pool is
+    restarted and those frames run again one at a time: one that kills its process alone is failed,
+    the others are done.
+    """
+    # spawn: native libraries (OpenMP, Open3D) are not fork-safe once loaded
+    context = multiprocessing.get_context("spawn")
+    queue, suspects = collections.deque(todo), collections.deque()
+    while queue or suspects:
+        pending, broken = {}, False
+        pool = concurrent.futures.ProcessPoolExecutor(n, mp_context=context)
+        try:
+            try:
+                pool.submit(_check_pipeline, config).result()
+            except concurrent.futures.process.BrokenProcessPool as e:
+                raise ChildProcessError("the worker processes of the local pool die on start-up (their error is "
+                                        "printed above); workers=1 runs the frames in this process") from e
+            while pending or (not broken and (queue or suspects)):
+                if not broken and suspects and not pending:
+                    ref = suspects.popleft()
+                    pending[pool.submit(task, ref)] = (ref, True)
+                while not broken and not suspects and queue and len(pending) < 2 * n:
+                    ref = queue.popleft()
+                    pending[pool.submit(task, ref)] = (ref, False)
+                done, _ = concurrent.futures.wait(pending, return_when=concurrent.futures.FIRST_COMPLETED)
+                for future in done:
+                    ref, alone = pending.pop(future)
+                    try:
+                        record(future.result())
+                    except concurrent.futures.process.BrokenProcessPool:
+                        broken = True
+                        if alone:
+                            record(FrameResult(ref.name, "failed", _WORKER_DIED))
+                        else:
+                            suspects.append(ref)
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
+
+
+def _absolute(ref):
+    """``ref`` with absolute image paths, valid on workers that run in another directory."""
+    if Path(ref.color).is_absolute() and Path(ref.depth).is_absolute():
+        return ref
+    return dataclasses.replace(ref, color=Path(ref.color).absolute(), depth=Path(ref.depth).absolute())
+
+
+def _run_dask(todo: list, task, config, workers: int | None, scheduler, client, record) -> str:
+    """Run ``task`` over ``todo`` as Dask tasks, a bounded number in flight; returns the engine's description."""
+    distributed = _import_distributed()
+    with contextlib.ExitStack() as stack:
+        if client is None and scheduler is None:
+            cluster = stack.enter_context(distributed.LocalCluster(
+                n_workers=workers or default_workers(), threads_per_worker=1, processes=True, dashboard_address=None))
+            client = stack.enter_context(distributed.Client(cluster, set_as_default=False))
+        elif client is None:
+            try:
+                client = stack.enter_context(distributed.Client(scheduler, set_as_default=False))
+            except OSError as e:
+                raise OSError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from e
+        description = f"dask {client.scheduler.address}, {len(client.scheduler_info()['workers'])} workers"
+        if not todo:
+            return description
+        token = uuid.uuid4().hex[:12]
+        client.submit(_check_pipeline, config, key=f"scenecut3d-config-{token}").result()
+        # Enough tasks in flight to keep every worker busy, few enough for millions of frames.
+        window = max(64, 4 * sum(client.nthreads().values()))
+        queue = iter(_absolute(ref) for ref in todo)
+        in_flight = {}
+
+        def submit(ref):
+            future = client.submit(task, ref, key=f"scenecut3d-frame-{token}-{ref.name}")
+            in_flight[future.key] = (ref.name, future)
+            return future
+
+        completed = distributed.as_completed([submit(ref) for ref in itertools.islice(queue, window)], loop=client.loop)
+        try:
+            for future in completed:
+                name, _ = in_flight.pop(future.key)
+                try:
+                    result = future.result()
+                except distributed.KilledWorker as e:
+                    result = FrameResult(name, "failed", f"{_WORKER_DIED}, on every attempt: {e}")
+                except Exception as e:  # noqa: BLE001 - the task could not run at all; the batch goes on
+                    result = FrameResult(name, "failed", _message(e))
+                future.release()
+                record(result)
+                for ref in itertools.islice(queue, 1):
+                    completed.add(submit(ref))
+        except BaseException:
+            client.cancel([f for _, f in in_flight.values()])
+            raise
+    return description

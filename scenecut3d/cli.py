@@ -1,7 +1,9 @@
 """Command line: ``scenecut3d demo | segment | batch``.
 
 Exit codes: 0 success, 2 bad arguments or unreadable/invalid input (for ``batch``: an unreadable
-dataset), 3 ``batch`` finished but some frames failed, 1 any other failure, 130 interrupted (Ctrl-C).
+dataset; a missing boundary model file), 3 ``batch`` finished but some frames failed, 1 any other
+failure (a missing optional package, an unreachable Dask scheduler, a full disk), 130 interrupted
+(Ctrl-C).
 """
 
 from __future__ import annotations
@@ -34,14 +36,22 @@ def _print_summary(seg, out_paths: dict) -> None:
         print(f"wrote {n_ply} segment PLY files into {out_paths['summary'].parent}")
 
 
+def _config(args):
+    """The SceneCutConfig of ``--boundary-model``, or None without it."""
+    from .config import SceneCutConfig
+
+    return None if args.boundary_model is None else SceneCutConfig(boundary_model=args.boundary_model)
+
+
 def _demo(args) -> int:
     from . import segment_pointcloud
     from .datasets.synthetic import default_scene
     from .evaluation import evaluate
     from .export import write_outputs
 
+    config = _config(args)
     scene = default_scene()
-    seg = segment_pointcloud(scene.frame())
+    seg = segment_pointcloud(scene.frame(), config=config)
     _print_summary(seg, write_outputs(seg, args.output, ply=True, glb=True))
     scores = evaluate(seg.labels, scene.instances)
     print(f"against the scene's ground truth: SSC {scores['ssc']:.3f}, SC {scores['sc']:.3f}, "
@@ -55,9 +65,10 @@ def _segment(args) -> int:
     from .export import write_outputs
     from .frame import Frame
 
+    config = _config(args)
     intrinsics = camera_intrinsics(args.camera) if args.camera else args.intrinsics
     frame = Frame.from_files(args.color, args.depth, intrinsics, args.depth_scale)
-    seg = segment_pointcloud(frame)
+    seg = segment_pointcloud(frame, config=config)
     _print_summary(seg, write_outputs(seg, args.output, ply=args.ply, glb=args.glb))
     return EXIT_OK
 
@@ -69,15 +80,17 @@ def _batch(args) -> int:
 
     if args.depth_scale is not None and not args.depth_scale > 0:
         raise ValueError(f"depth_scale must be a positive number, got {args.depth_scale}")
+    config = _config(args)
 
     def report(result):
         if result.status == "failed":
             tqdm.write(f"scenecut3d batch: frame {result.id} failed: {result.message}", file=sys.stderr)
 
-    summary = segment_dataset(args.dataset, args.output, kind=None if args.kind == "auto" else args.kind,
+    summary = segment_dataset(args.dataset, args.output, config=config, kind=None if args.kind == "auto" else args.kind,
                               intrinsics=args.intrinsics, camera=args.camera, depth_scale=args.depth_scale,
-                              workers=args.workers, progress=True if args.progress else None, ply=args.ply,
-                              glb=args.glb, overwrite=args.overwrite, max_frames=args.max_frames, on_result=report)
+                              workers=args.workers, engine=args.engine, scheduler=args.scheduler,
+                              progress=True if args.progress else None, ply=args.ply, glb=args.glb,
+                              overwrite=args.overwrite, max_frames=args.max_frames, on_result=report)
     print(summary.report())
     print(f"wrote {args.output / SUMMARY_FILE}")
     return EXIT_OK if summary.ok else EXIT_FRAMES_FAILED
@@ -90,6 +103,12 @@ def _add_camera(parser, required: bool) -> None:
     camera.add_argument("--intrinsics", type=Path, help="intrinsics JSON (flat fx/fy/cx/cy/width/height or Open3D's)")
     camera.add_argument("--camera", choices=list(CAMERAS),
                         help="a known camera: Open3D's PrimeSense default or TUM's fr1/fr2/fr3 calibration")
+
+
+def _add_boundary_model(parser) -> None:
+    parser.add_argument("--boundary-model", metavar="PATH",
+                        help="ONNX boundary model to use instead of the hand-crafted geometric detector "
+                             "('geometric' names that one)")
 
 
 def _add_formats(parser) -> None:
@@ -105,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
                                description="Segment the embedded synthetic scene and write labels.png, overlay.png, "
                                            "segments.json, scene.glb and one PLY per segment.", epilog=_EXIT_CODES)
     demo.add_argument("-o", "--output", type=Path, default=Path("scenecut3d_demo"), help="output folder (default: %(default)s)")
+    _add_boundary_model(demo)
     demo.set_defaults(run=_demo)
 
     segment = commands.add_parser("segment", help="segment one colour + depth image pair",
@@ -116,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     segment.add_argument("--depth-scale", type=float, default=1000.0, help="depth units per metre (default 1000; TUM 5000)")
     segment.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     _add_formats(segment)
+    _add_boundary_model(segment)
     segment.set_defaults(run=_segment)
 
     batch = commands.add_parser(
@@ -131,11 +152,21 @@ def build_parser() -> argparse.ArgumentParser:
                        help="dataset layout (default: told from its files)")
     _add_camera(batch, required=False)
     batch.add_argument("--depth-scale", type=float, help="depth units per metre (default: 5000 for TUM, else 1000)")
-    batch.add_argument("--workers", type=int, default=1, help="frames segmented in parallel processes (default 1)")
+    batch.add_argument("--workers", type=int,
+                       help="frames segmented in parallel processes (default: one per CPU core, at most one per 16 "
+                            "frames to segment); with --engine dask and no --scheduler, the worker processes of a "
+                            "local Dask cluster started for the run")
+    batch.add_argument("--engine", choices=["local", "dask"],
+                       help="local: this machine's processes; dask: tasks on a Dask cluster (pip install "
+                            "'scenecut3d[dask]'); default: dask with --scheduler, else local")
+    batch.add_argument("--scheduler", metavar="ADDRESS",
+                       help="Dask scheduler address (tcp://HOST:8786); its workers read the inputs and write the "
+                            "outputs by path, so both must be on a filesystem they share")
     batch.add_argument("--max-frames", type=int, help="only the first N frames")
     batch.add_argument("--overwrite", action="store_true", help="segment finished frames again")
     batch.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
     _add_formats(batch)
+    _add_boundary_model(batch)
     batch.set_defaults(run=_batch)
     return parser
 
@@ -147,7 +178,7 @@ def main(argv=None) -> int:
     except (ValueError, TypeError) as e:
         print(f"scenecut3d {args.command}: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except OSError as e:
+    except (OSError, ImportError) as e:
         print(f"scenecut3d {args.command}: error: {e}", file=sys.stderr)
         return EXIT_FAILURE
     except KeyboardInterrupt:
