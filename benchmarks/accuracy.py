@@ -8,7 +8,8 @@ synthetic set (seeds 1000..1000+M-1, exact ground truth) and the real frames of
 and prints the result in the layout of the SceneCut paper's Table I.
 
 Methods (``--methods``; ``scenecut3d.baselines``): scenecut3d, pcl, fh, open3d_ransac_dbscan, bds,
-lccp. ``bds`` is one horizontal cut of scenecut3d's own UCM at the level, among 0.02..0.90, that
+lccp, and ``scenecut3d_model`` (the pipeline with the ONNX boundary model at the path in the
+environment variable ``SCENECUT3D_BOUNDARY_MODEL``, fused as ``SceneCutConfig`` says) when it is set. ``bds`` is one horizontal cut of scenecut3d's own UCM at the level, among 0.02..0.90, that
 maximises the mean SSC over the set (an oracle on the labels: the paper's "BDS" row).
 
 Prints a table per run (means over frames, median seconds per frame), writes every frame's scores
@@ -25,12 +26,14 @@ from __future__ import annotations
 import bench_common as bc  # first: sets OPENBLAS_NUM_THREADS before numpy is imported
 
 import argparse  # noqa: E402
+import os  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-ALL_METHODS = ("scenecut3d", "pcl", "fh", "open3d_ransac_dbscan", "bds", "lccp")
+MODEL_ENV = "SCENECUT3D_BOUNDARY_MODEL"
+ALL_METHODS = ("scenecut3d", "pcl", "fh", "open3d_ransac_dbscan", "bds", "lccp") + (("scenecut3d_model",) if os.environ.get(MODEL_ENV) else ())
 # (full default, --quick) for the settings --quick shrinks.
 SETTINGS = {"synthetic": (20, 3), "real_limit": (None, 2)}
 
@@ -58,7 +61,11 @@ class Runner:
 
         self.names = list(names)
         self.pipeline = SceneCutMethod() if ("scenecut3d" in names or "bds" in names) else None
-        self.methods = {n: make_method(n) for n in names if n not in ("scenecut3d", "bds")}
+        self.methods = {n: make_method(n) for n in names if n not in ("scenecut3d", "bds", "scenecut3d_model")}
+        if "scenecut3d_model" in names:
+            from scenecut3d import SceneCutConfig
+
+            self.model_pipeline = SceneCutMethod(SceneCutConfig(boundary_model=os.environ[MODEL_ENV]))
 
     def __call__(self, frame, gt) -> tuple[dict, dict, object]:
         """(scores, labels, segmentation): scores[method] = metrics + seconds, scores['bds_levels'] = metrics at
@@ -71,11 +78,12 @@ class Runner:
         for name in self.names:
             if name == "bds":
                 continue
-            if name == "scenecut3d":
-                seg, seconds = bc.timed(self.pipeline.segment, frame)
-                labels[name] = seg.labels
-                scores[name] = {**evaluate(seg.labels, gt), "seconds": seconds, "planes": len(seg.planes),
-                                "objects": len(seg.objects)}
+            if name in ("scenecut3d", "scenecut3d_model"):
+                result, seconds = bc.timed((self.pipeline if name == "scenecut3d" else self.model_pipeline).segment, frame)
+                seg = result if name == "scenecut3d" else seg
+                labels[name] = result.labels
+                scores[name] = {**evaluate(result.labels, gt), "seconds": seconds, "planes": len(result.planes),
+                                "objects": len(result.objects)}
             else:
                 labels[name], seconds = bc.timed(self.methods[name], frame)
                 scores[name] = {**evaluate(labels[name], gt), "seconds": seconds}
@@ -116,7 +124,7 @@ def run_set(name: str, items, runner: Runner, overlay_dir: Path | None, limit: i
         scores, labels, seg = runner(frame, gt)
         if overlay_dir is not None:
             # scenecut3d: its own overlay (planes pale and striped, objects saturated); others: a tint per label
-            images = {m: seg.overlay() if m == "scenecut3d" else bc.colour_labels(frame.color, lab)
+            images = {m: seg.overlay() if m == "scenecut3d" and seg is not None else bc.colour_labels(frame.color, lab)
                       for m, lab in labels.items()}
             images["gt"] = bc.colour_labels(frame.color, gt)
             bc.write_overlays(overlay_dir, item.id, images)

@@ -250,3 +250,18 @@ def test_pipeline_end_to_end_with_an_onnx_model(sobel, small_scene, small_frame)
     # colour gradients fused with depth and normal cues segment the scene well
     assert evaluate(seg.labels, small_scene.instances)["ssc"] > 0.6
     assert len(seg.planes) >= 3
+
+
+def test_accuracy_benchmark_has_a_row_for_the_model_in_the_environment(tmp_path, sobel, small_scene, monkeypatch):
+    from test_benchmarks import run
+
+    from scenecut3d.datasets import write_scene
+
+    write_scene(small_scene, tmp_path / "frames", "room")
+    monkeypatch.setenv("SCENECUT3D_BOUNDARY_MODEL", str(sobel))
+    proc = run("accuracy.py", "--dataset", tmp_path / "frames", "--methods", "scenecut3d,scenecut3d_model",
+               "--out", tmp_path / "out", cwd=tmp_path)
+    report = json.loads((tmp_path / "out" / "accuracy.json").read_text())
+    frame = report["sets"][0]["frames"][0]
+    assert frame["scenecut3d_model"]["ssc"] != frame["scenecut3d"]["ssc"]
+    assert "scenecut3d_model" in proc.stdout
