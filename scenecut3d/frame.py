@@ -3,6 +3,10 @@
 A :class:`Frame` is the H×W grid of back-projected points (metres, NaN where the depth is invalid),
 the H×W×3 ``uint8`` colour and the pinhole :class:`Intrinsics`. Pixel ``(v, u)`` of every array is
 pixel ``(v, u)`` of the input images: nothing is reordered or dropped, and no depth is truncated.
+
+A point is valid when its three coordinates are finite and its depth is at least
+:data:`MIN_DEPTH_M`; every other point is stored as (NaN, NaN, NaN). What each kind of bad input
+gives is listed in ``docs/robustness.md``.
 """
 
 from __future__ import annotations
@@ -14,7 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Intrinsics", "Frame", "as_frame", "read_intrinsics", "read_image"]
+__all__ = ["Intrinsics", "Frame", "as_frame", "read_intrinsics", "read_image", "MIN_DEPTH_M", "MAX_PIXELS"]
+
+#: Smallest valid depth (1 µm): nearer depth is invalid, like zero, so that no stage divides by ~0.
+MIN_DEPTH_M = 1e-6
+#: Largest frame, in pixels (2**28, e.g. 16384×16384): the native core indexes pixels with int.
+MAX_PIXELS = 1 << 28
+#: Largest |fx|, |fy|, |cx|, |cy| accepted, in pixels: larger values overflow float32 pixel arithmetic.
+MAX_INTRINSIC = 1e9
 
 
 @dataclass(frozen=True)
@@ -41,12 +52,16 @@ class Intrinsics:
             object.__setattr__(self, name, int(value))
         for name in ("fx", "fy", "cx", "cy"):
             value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_, str, bytes)):
+                raise TypeError(f"intrinsics {name} must be a number, got {value!r}")
             try:
                 value = float(value)
             except (TypeError, ValueError):
                 raise TypeError(f"intrinsics {name} must be a number, got {value!r}") from None
             if not math.isfinite(value):
                 raise ValueError(f"intrinsics {name} must be finite, got {value}")
+            if abs(value) > MAX_INTRINSIC:
+                raise ValueError(f"intrinsics {name} must be at most {MAX_INTRINSIC:g} pixels in magnitude, got {value}")
             object.__setattr__(self, name, value)
         if self.fx <= 0 or self.fy <= 0:
             raise ValueError(f"focal lengths must be positive, got fx={self.fx}, fy={self.fy}")
@@ -100,7 +115,10 @@ def read_intrinsics(path_or_dict) -> Intrinsics:
         raise ValueError(f"{source}: expected a JSON object")
     try:
         if "intrinsic_matrix" in data:
-            k = np.asarray(data["intrinsic_matrix"], dtype=float).reshape(3, 3).T
+            try:
+                k = np.asarray(data["intrinsic_matrix"], dtype=float).reshape(3, 3).T
+            except (TypeError, ValueError):
+                raise ValueError(f"{source}: intrinsic_matrix must be 9 numbers, got {data['intrinsic_matrix']!r}") from None
             return Intrinsics(data["width"], data["height"], k[0, 0], k[1, 1], k[0, 2], k[1, 2])
         return Intrinsics(*(data[key] for key in ("width", "height", "fx", "fy", "cx", "cy")))
     except KeyError as e:
@@ -128,12 +146,29 @@ def read_image(path) -> np.ndarray:
         raise ValueError(f"cannot read image {path!r}: {e}") from None
 
 
+def _as_array(value, name: str) -> np.ndarray:
+    try:
+        return np.asarray(value)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{name} must be an array, got {type(value).__name__} ({e})") from None
+
+
+def _check_size(shape: tuple, name: str) -> None:
+    """Refuse an empty image or one of more than MAX_PIXELS pixels, before anything is allocated for it."""
+    h, w = (int(shape[0]), int(shape[1])) if len(shape) >= 2 else (0, 0)
+    if h == 0 or w == 0:
+        raise ValueError(f"{name} is empty (shape {tuple(shape)})")
+    if h * w > MAX_PIXELS:
+        raise ValueError(f"{name} is {w}×{h} = {h * w} pixels; at most {MAX_PIXELS} (2**28) are supported")
+
+
 def _colour_to_uint8(color) -> np.ndarray:
-    color = np.asarray(color)
+    color = _as_array(color, "colour")
     if color.ndim == 2:
         color = np.repeat(color[:, :, None], 3, axis=2)
     if color.ndim != 3 or color.shape[2] not in (3, 4):
         raise ValueError(f"colour must be H×W, H×W×3 or H×W×4, got shape {color.shape}")
+    _check_size(color.shape, "colour")
     color = color[:, :, :3]
     if color.dtype == np.uint8:
         return np.ascontiguousarray(color)
@@ -149,23 +184,29 @@ def _colour_to_uint8(color) -> np.ndarray:
 
 
 def _depth_to_metres(depth, depth_scale) -> np.ndarray:
-    depth = np.asarray(depth)
+    """(H, W) float32 metres, NaN where invalid: zero, NaN, ±inf, below MIN_DEPTH_M or beyond float32."""
+    depth = _as_array(depth, "depth")
     if depth.ndim == 3 and depth.shape[2] == 1:
         depth = depth[:, :, 0]
     if depth.ndim != 2:
         raise ValueError(f"depth must be H×W, got shape {depth.shape}")
     if depth.dtype == bool or not (np.issubdtype(depth.dtype, np.integer) or np.issubdtype(depth.dtype, np.floating)):
         raise TypeError(f"depth must be an integer or floating-point array, got dtype {depth.dtype}")
+    _check_size(depth.shape, "depth")
     if depth_scale is None:
         depth_scale = 1000.0 if np.issubdtype(depth.dtype, np.integer) else 1.0
+    if isinstance(depth_scale, (bool, np.bool_)) or not isinstance(depth_scale, (int, float, np.integer, np.floating)):
+        raise TypeError(f"depth_scale must be a number, got {depth_scale!r}")
     depth_scale = float(depth_scale)
     if not math.isfinite(depth_scale) or depth_scale <= 0:
         raise ValueError(f"depth_scale must be a positive number, got {depth_scale}")
-    metres = depth.astype(np.float32) / np.float32(depth_scale)
-    finite = np.isfinite(metres)
-    if (metres[finite] < 0).any():
+    finite = np.isfinite(depth)
+    if (depth[finite] < 0).any():
         raise ValueError("depth contains negative values")
-    metres[~finite | (metres <= 0)] = np.nan
+    with np.errstate(over="ignore", under="ignore"):
+        # Division in float64 first: a large raw depth over a small scale can be in range as metres.
+        metres = (depth.astype(np.float64) / depth_scale).astype(np.float32)
+    metres[~np.isfinite(metres) | (metres < MIN_DEPTH_M)] = np.nan
     return metres
 
 
@@ -177,6 +218,8 @@ class Frame:
     ----------
     xyz : (H, W, 3) float32
         Camera-frame points in metres (x right, y down, z forward); NaN where the depth is invalid.
+        A point given with a non-finite coordinate or a depth below :data:`MIN_DEPTH_M` (zero,
+        behind the camera) is stored as NaN: such pixels have no point.
     color : (H, W, 3) uint8
         RGB colour of every pixel.
     intrinsics : Intrinsics
@@ -200,7 +243,14 @@ class Frame:
                 f"frame is {xyz.shape[1]}×{xyz.shape[0]} but the intrinsics are "
                 f"{self.intrinsics.width}×{self.intrinsics.height}"
             )
-        self.xyz = np.ascontiguousarray(xyz)
+        _check_size(xyz.shape, "frame")
+        xyz = np.ascontiguousarray(xyz)
+        with np.errstate(invalid="ignore"):
+            invalid = ~(np.isfinite(xyz).all(axis=2) & (xyz[:, :, 2] >= MIN_DEPTH_M))
+        if invalid.any() and not np.isnan(xyz[invalid]).all():
+            xyz = xyz.copy()  # the caller's array is left as it was
+            xyz[invalid] = np.nan
+        self.xyz = xyz
         self.color = np.ascontiguousarray(color)
 
     @property
@@ -215,7 +265,7 @@ class Frame:
 
     @property
     def valid(self) -> np.ndarray:
-        """(H, W) bool: pixels with a valid depth."""
+        """(H, W) bool: pixels with a valid point (finite coordinates, depth >= MIN_DEPTH_M)."""
         return np.isfinite(self.xyz[:, :, 2])
 
     # -- constructors ------------------------------------------------------------------------------
@@ -228,7 +278,8 @@ class Frame:
         ----------
         color : (H, W, 3) uint8, (H, W, 4), (H, W) grey, uint16 or float in [0, 1]
         depth : (H, W) integer or float array
-            Zero, NaN and infinite values are invalid depth.
+            Zero, NaN, infinite values and depth below :data:`MIN_DEPTH_M` (after ``depth_scale``)
+            are invalid depth; negative values are refused.
         intrinsics : Intrinsics, optional
             Defaults to :meth:`Intrinsics.primesense` (640×480 only).
         depth_scale : float, optional
@@ -252,9 +303,11 @@ class Frame:
             raise ValueError(
                 f"depth is {depth_m.shape[1]}×{depth_m.shape[0]} but the intrinsics are {intrinsics.width}×{intrinsics.height}"
             )
-        if not np.isfinite(depth_m).any():
-            raise ValueError("depth has no valid pixel (all zero, NaN or infinite)")
-        return cls(backproject(depth_m, intrinsics), color8, intrinsics)
+        frame = cls(backproject(depth_m, intrinsics), color8, intrinsics)
+        if not frame.valid.any():
+            raise ValueError(f"depth has no valid pixel (all zero, NaN, infinite or below {MIN_DEPTH_M:g} m, "
+                             "or back-projected beyond float32 by the intrinsics)")
+        return frame
 
     @classmethod
     def from_files(cls, color_path, depth_path, intrinsics=None, depth_scale: float | None = None) -> "Frame":
@@ -327,8 +380,9 @@ def backproject(depth_m: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     u = (np.arange(w, dtype=np.float32) - np.float32(intrinsics.cx)) / np.float32(intrinsics.fx)
     v = (np.arange(h, dtype=np.float32) - np.float32(intrinsics.cy)) / np.float32(intrinsics.fy)
     xyz = np.empty((h, w, 3), dtype=np.float32)
-    xyz[:, :, 0] = depth_m * u[None, :]
-    xyz[:, :, 1] = depth_m * v[:, None]
+    with np.errstate(over="ignore", invalid="ignore"):  # overflowing points become invalid in Frame
+        xyz[:, :, 0] = depth_m * u[None, :]
+        xyz[:, :, 1] = depth_m * v[:, None]
     xyz[:, :, 2] = depth_m
     return xyz
 
