@@ -1,11 +1,14 @@
 // scenecut3d._native: pybind11 bindings. Every function validates its arguments itself (a bad call
-// raises TypeError/ValueError, never crashes), copies its inputs while holding the GIL, and runs
-// the PCL work with the GIL released. Nothing here keeps state between calls, so concurrent calls
-// from several Python threads are safe.
+// raises TypeError/ValueError, never crashes), allocates its outputs while holding the GIL, and
+// releases the GIL for everything else: copying the inputs into PCL clouds and the PCL work. The
+// input arrays held here keep their buffers alive meanwhile (numpy cannot resize or free a
+// referenced buffer). Errors found with the GIL released are std::invalid_argument (ValueError).
+// Nothing here keeps state between calls, so concurrent calls from several Python threads are safe.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <cstdint>
@@ -24,6 +27,10 @@ namespace {
 
 // Largest image accepted: PCL indexes points with int and its integral images with unsigned.
 constexpr std::int64_t kMaxPixels = std::int64_t(1) << 28;
+// region_moments: regions beyond the pixel count are necessarily empty; allow this many regardless
+// so that callers may pass a fixed region count for small images, but no more (each region costs
+// ~0.5 kB of accumulators and outputs, written at once).
+constexpr std::int64_t kMinRegionLimit = std::int64_t(1) << 20;
 
 std::string shape_str(const py::array& a) {
   std::ostringstream s;
@@ -120,13 +127,14 @@ py::tuple integral_normals(const py::object& xyz_obj, double max_depth_change_fa
   if (normal_smoothing_size > 1e6) throw py::value_error("normal_smoothing_size is unreasonably large (> 1e6 pixels)");
   const scenecut::NormalMethod m = parse_method(method);
 
-  auto cloud = scenecut::make_xyz_cloud(xyz.data(), size.height, size.width);
   py::array_t<float> normals({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width), py::ssize_t(3)});
   py::array_t<float> curvature({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
   float* normals_out = normals.mutable_data();
   float* curvature_out = curvature.mutable_data();
+  const float* pxyz = xyz.data();
   {
     py::gil_scoped_release release;
+    auto cloud = scenecut::make_xyz_cloud(pxyz, size.height, size.width);
     scenecut::integral_normals(*cloud, static_cast<float>(max_depth_change_factor),
                                static_cast<float>(normal_smoothing_size), m, normals_out, curvature_out);
   }
@@ -144,8 +152,10 @@ py::dict region_moments(const py::object& xyz_obj, const py::object& normals_obj
   same_size(colors, "colors", size, "xyz", "(H, W, 3)");
   same_size(labels, "labels", size, "xyz", "(H, W)");
   if (n_regions < 0) throw py::value_error("n_regions must be >= 0, got " + std::to_string(n_regions));
-  if (n_regions > (std::int64_t(1) << 31))
-    throw py::value_error("n_regions must be at most 2**31 (labels are int32), got " + std::to_string(n_regions));
+  const std::int64_t max_regions = std::max<std::int64_t>(static_cast<std::int64_t>(size.pixels()), kMinRegionLimit);
+  if (n_regions > max_regions)
+    throw py::value_error("n_regions must be at most max(H*W, 2**20) = " + std::to_string(max_regions) +
+                          " (regions beyond the pixel count are empty), got " + std::to_string(n_regions));
 
   const py::ssize_t r = static_cast<py::ssize_t>(n_regions);
   py::array_t<std::int64_t> count(r), count_n(r);
@@ -198,7 +208,10 @@ py::array_t<std::uint8_t> organized_edges(const py::object& xyz_obj, const py::o
   params.depth_discontinuity = static_cast<float>(positive(depth_discontinuity, "depth_discontinuity"));
   if (max_search_neighbors < 0)
     throw py::value_error("max_search_neighbors must be >= 0, got " + std::to_string(max_search_neighbors));
-  params.max_search_neighbors = max_search_neighbors;
+  // A search across a hole steps at least 1/8 pixel along u or v (or finds its own pixel), so past
+  // 8 * max(H, W) + 1 steps every search has left the image: clamping changes no result.
+  params.max_search_neighbors =
+      static_cast<int>(std::min<std::int64_t>(max_search_neighbors, 8 * std::int64_t(std::max(size.height, size.width)) + 1));
   if (edge_types < 0 || edge_types > scenecut::EDGE_ALL)
     throw py::value_error("edge_types must be a bitwise OR of the EDGE_* constants (0..31), got " +
                           std::to_string(edge_types));
@@ -208,12 +221,15 @@ py::array_t<std::uint8_t> organized_edges(const py::object& xyz_obj, const py::o
   params.rgb_canny_low = static_cast<float>(non_negative(rgb_canny_low, "rgb_canny_low"));
   params.rgb_canny_high = static_cast<float>(non_negative(rgb_canny_high, "rgb_canny_high"));
 
-  auto cloud = scenecut::make_rgb_cloud(xyz.data(), rgb.data(), size.height, size.width);
-  auto normal_cloud = scenecut::make_normal_cloud(normals.data(), size.height, size.width);
   py::array_t<std::uint8_t> out({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
   std::uint8_t* pout = out.mutable_data();
+  const float* pxyz = xyz.data();
+  const std::uint8_t* prgb = rgb.data();
+  const float* pnormals = normals.data();
   {
     py::gil_scoped_release release;
+    auto cloud = scenecut::make_rgb_cloud(pxyz, prgb, size.height, size.width);
+    auto normal_cloud = scenecut::make_normal_cloud(pnormals, size.height, size.width);
     scenecut::organized_edges(cloud, normal_cloud, params, pout);
   }
   return out;
@@ -245,13 +261,15 @@ py::tuple organized_planes(const py::object& xyz_obj, const py::object& normals_
   const ImageSize size = image_size(xyz, "xyz", 2);
   same_size(normals, "normals", size, "xyz", "(H, W, 3)");
   const scenecut::PlaneParams params = plane_params(min_inliers, angular_threshold_deg, distance_threshold, max_curvature);
-  auto cloud = scenecut::make_xyz_cloud(xyz.data(), size.height, size.width);
-  auto normal_cloud = scenecut::make_normal_cloud(normals.data(), size.height, size.width);
   py::array_t<std::int32_t> labels({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
   std::int32_t* plabels = labels.mutable_data();
+  const float* pxyz = xyz.data();
+  const float* pnormals = normals.data();
   std::vector<std::array<double, 4>> planes;
   {
     py::gil_scoped_release release;
+    auto cloud = scenecut::make_xyz_cloud(pxyz, size.height, size.width);
+    auto normal_cloud = scenecut::make_normal_cloud(pnormals, size.height, size.width);
     planes = scenecut::plane_labels(*cloud, scenecut::organized_planes(cloud, normal_cloud, params), plabels);
   }
   return py::make_tuple(labels, plane_array(planes));
@@ -271,13 +289,15 @@ py::tuple organized_connected_components(const py::object& xyz_obj, const py::ob
   params.min_cluster_size = as_unsigned(min_cluster_size, "min_cluster_size");
   params.large_plane_size = as_unsigned(large_plane_size, "large_plane_size");
 
-  auto cloud = scenecut::make_xyz_cloud(xyz.data(), size.height, size.width);
-  auto normal_cloud = scenecut::make_normal_cloud(normals.data(), size.height, size.width);
   py::array_t<std::int32_t> labels({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
   std::int32_t* plabels = labels.mutable_data();
+  const float* pxyz = xyz.data();
+  const float* pnormals = normals.data();
   std::vector<std::array<double, 4>> planes;
   {
     py::gil_scoped_release release;
+    auto cloud = scenecut::make_xyz_cloud(pxyz, size.height, size.width);
+    auto normal_cloud = scenecut::make_normal_cloud(pnormals, size.height, size.width);
     planes = scenecut::organized_connected_components(cloud, normal_cloud, params, plabels);
   }
   return py::make_tuple(labels, plane_array(planes));
@@ -314,31 +334,35 @@ py::tuple lccp_segmentation(const py::object& xyz_obj, const py::object& rgb_obj
   params.use_extended_convexity = use_extended_convexity;
   params.use_sanity_criterion = use_sanity_criterion;
 
-  auto cloud = scenecut::make_rgb_cloud(xyz.data(), rgb.data(), size.height, size.width);
-  // Refuse clouds the adjacency octree cannot voxelise sensibly instead of letting PCL fail inside:
-  // points at z <= 0 under the camera transform (x/z, y/z, log z), or more than 2**24 voxels
-  // along an axis of the space the octree works in.
-  float bounds[6];
-  if (scenecut::finite_points(*cloud, false, bounds) > 0) {
-    if (use_single_camera_transform && bounds[2] <= 0)
-      throw py::value_error("use_single_camera_transform needs every valid point in front of the camera (z > 0), got z = " +
-                            std::to_string(bounds[2]));
-    if (use_single_camera_transform) scenecut::finite_points(*cloud, true, bounds);
-    for (int k = 0; k < 3; ++k) {
-      const double extent = static_cast<double>(bounds[3 + k]) - bounds[k];
-      if (!(extent / voxel_resolution <= double(1 << 24)))
-        throw py::value_error("the cloud spans " + std::to_string(extent) + (use_single_camera_transform ? "" : " m") +
-                              " along an axis" + (use_single_camera_transform ? " (x/z, y/z or log z)" : "") +
-                              ": more than 2**24 voxels of " + std::to_string(voxel_resolution) +
-                              "; increase voxel_resolution");
-    }
-  }
   const py::ssize_t h = size.height, w = size.width;
   py::array_t<std::int32_t> segments({h, w}), supervoxels({h, w});
   std::int32_t* pseg = segments.mutable_data();
   std::int32_t* psv = supervoxels.mutable_data();
+  const float* pxyz = xyz.data();
+  const std::uint8_t* prgb = rgb.data();
   {
     py::gil_scoped_release release;
+    auto cloud = scenecut::make_rgb_cloud(pxyz, prgb, size.height, size.width);
+    // Refuse clouds the adjacency octree cannot voxelise sensibly instead of letting PCL fail inside:
+    // points at z <= 0 under the camera transform (x/z, y/z, log z), or more than 2**24 voxels
+    // along an axis of the space the octree works in.
+    float bounds[6];
+    if (scenecut::finite_points(*cloud, false, bounds) > 0) {
+      if (use_single_camera_transform && bounds[2] <= 0)
+        throw std::invalid_argument(
+            "use_single_camera_transform needs every valid point in front of the camera (z > 0), got z = " +
+            std::to_string(bounds[2]));
+      if (use_single_camera_transform) scenecut::finite_points(*cloud, true, bounds);
+      for (int k = 0; k < 3; ++k) {
+        const double extent = static_cast<double>(bounds[3 + k]) - bounds[k];
+        if (!(extent / voxel_resolution <= double(1 << 24)))
+          throw std::invalid_argument("the cloud spans " + std::to_string(extent) +
+                                      (use_single_camera_transform ? "" : " m") + " along an axis" +
+                                      (use_single_camera_transform ? " (x/z, y/z or log z)" : "") +
+                                      ": more than 2**24 voxels of " + std::to_string(voxel_resolution) +
+                                      "; increase voxel_resolution");
+      }
+    }
     scenecut::lccp_segmentation(cloud, params, pseg, psv);
   }
   return py::make_tuple(segments, supervoxels);
@@ -367,7 +391,8 @@ PYBIND11_MODULE(_native, m) {
         py::arg("n_regions"),
         "Per-region sums (float64) in one pass: count, sum_x [R,3], sum_xx [R,3,3] over finite xyz; count_n,\n"
         "sum_n, sum_nn over finite xyz and normal; sum_c, sum_cc (per-channel squares) over finite xyz.\n"
-        "labels int32 (H, W): -1 ignores a pixel, other values must be in [0, n_regions).");
+        "labels int32 (H, W): -1 ignores a pixel, other values must be in [0, n_regions);\n"
+        "n_regions <= max(H*W, 2**20).");
   m.def("organized_edges", &organized_edges, py::arg("xyz"), py::arg("rgb"), py::arg("normals"),
         py::arg("depth_discontinuity") = 0.02, py::arg("max_search_neighbors") = 50,
         py::arg("edge_types") = scenecut::EDGE_ALL, py::arg("hc_canny_low") = 0.4, py::arg("hc_canny_high") = 1.1,
@@ -398,5 +423,6 @@ PYBIND11_MODULE(_native, m) {
         "for organized clouds, the example's -tvoxel). Returns (segments int32 (H, W), supervoxels int32 (H, W)): 0 where the point\n"
         "is invalid or in no supervoxel, else 1..K in row-major order of each label's first pixel.");
   m.def("_euclidean_comparator_set_keeps_labels", &scenecut::euclidean_comparator_set_keeps_labels,
+        py::call_guard<py::gil_scoped_release>(),
         "True if PCL's EuclideanClusterComparator keeps (rather than excludes) the labels of its 'exclude' set.");
 }
