@@ -1,8 +1,10 @@
 """The native functions run concurrently from several Python threads with the same results.
 
-Each function is called from 4 threads at once (a barrier lines them up), each thread on its own
-input, and every result must equal the single-threaded one bit for bit. Also checks that the GIL
-is released: another Python thread keeps running while a native call is in progress.
+Each function of ``scenecut3d._native`` is called from 4 threads at once (a barrier lines them
+up), each thread on its own input, and every result must equal the single-threaded one bit for
+bit; then all functions run at once, each in its own thread. Also checks, for every function that
+works long enough to tell, that the GIL is released: another Python thread keeps running while
+the native call is in progress.
 """
 
 from __future__ import annotations
@@ -62,7 +64,19 @@ CALLS = {
     "organized_edges": lambda xyz, rgb, labels, normals: _native.organized_edges(xyz, rgb, normals),
     "organized_connected_components": lambda xyz, rgb, labels, normals: _native.organized_connected_components(
         xyz, normals, min_inliers=500, min_cluster_size=300, large_plane_size=5000),
+    "organized_planes": lambda xyz, rgb, labels, normals: _native.organized_planes(xyz, normals, min_inliers=500),
+    # A quarter of the frame: LCCP is the slowest function by far.
+    "lccp_segmentation": lambda xyz, rgb, labels, normals: _native.lccp_segmentation(
+        np.ascontiguousarray(xyz[: H // 2, : W // 2]), np.ascontiguousarray(rgb[: H // 2, : W // 2])),
+    "_euclidean_comparator_set_keeps_labels": lambda xyz, rgb, labels, normals: (
+        np.array(_native._euclidean_comparator_set_keeps_labels()),),
 }
+DETERMINISTIC_PER_INPUT = {"_euclidean_comparator_set_keeps_labels"}  # takes no input
+
+
+def test_every_native_function_is_covered():
+    public = {name for name in dir(_native) if callable(getattr(_native, name)) and not name.startswith("__")}
+    assert public == set(CALLS)
 
 
 def flatten(result):
@@ -80,30 +94,45 @@ def assert_same(a, b):
         np.testing.assert_array_equal(x, y)  # NaN == NaN here
 
 
+def run_at_once(jobs):
+    """Run the zero-argument callables in one thread each, released together; their results in order."""
+    barrier = threading.Barrier(len(jobs))
+    results, errors = [None] * len(jobs), []
+
+    def work(i):
+        try:
+            barrier.wait()
+            results[i] = jobs[i]()
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(jobs))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    return results
+
+
 @pytest.mark.parametrize("name", sorted(CALLS))
 def test_concurrent_calls_match_serial(name, inputs):
     call = CALLS[name]
     expected = [call(*args) for args in inputs]
-    assert not all(np.array_equal(flatten(expected[0])[0], flatten(e)[0], equal_nan=True) for e in expected[1:])
+    if name not in DETERMINISTIC_PER_INPUT:
+        assert not all(np.array_equal(flatten(expected[0])[0], flatten(e)[0], equal_nan=True) for e in expected[1:])
     for _ in range(2):
-        barrier = threading.Barrier(N_THREADS)
-        results, errors = [None] * N_THREADS, []
-
-        def work(i):
-            try:
-                barrier.wait()
-                results[i] = call(*inputs[i])
-            except BaseException as e:  # noqa: BLE001 - reported below
-                errors.append(e)
-
-        threads = [threading.Thread(target=work, args=(i,)) for i in range(N_THREADS)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
-        assert not errors, errors
+        results = run_at_once([lambda args=args: call(*args) for args in inputs])
         for got, want in zip(results, expected):
             assert_same(got, want)
+
+
+def test_all_functions_at_once_match_serial(inputs):
+    names = sorted(CALLS)
+    jobs = [lambda name=name, i=i: CALLS[name](*inputs[i % N_THREADS]) for i, name in enumerate(names)]
+    expected = [job() for job in jobs]
+    for got, want in zip(run_at_once(jobs), expected):
+        assert_same(got, want)
 
 
 def test_errors_from_threads_are_exceptions(inputs):
@@ -130,3 +159,19 @@ def test_gil_is_released_during_native_work(ticks_during):
     u, v = np.meshgrid(np.arange(640.0), np.arange(480.0))
     xyz = np.stack([(u - 319.5) / 525 * 2, (v - 239.5) / 525 * 2, np.full(u.shape, 2.0)], -1).astype(np.float32)
     assert ticks_during(lambda: _native.integral_normals(xyz), repeats=5) > 0
+
+
+@pytest.mark.parametrize("name", sorted(set(CALLS) - {"integral_normals", "_euclidean_comparator_set_keeps_labels"}))
+def test_gil_is_released_by_every_function(name, inputs, ticks_during):
+    # Inputs are prepared outside the timed call (numpy's own copies release the GIL too); the
+    # comparator probe (two points, microseconds) is too short to observe.
+    xyz, rgb, labels, normals = inputs[0]
+    if name == "region_moments":  # about a millisecond per frame: 16× the pixels
+        xyz, normals, labels = (np.ascontiguousarray(np.tile(a, (4, 4) + (1,) * (a.ndim - 2))) for a in (xyz, normals, labels))
+        colors = np.ones_like(normals)
+        call = lambda: _native.region_moments(xyz, normals, colors, labels, N_REGIONS)  # noqa: E731
+    elif name == "lccp_segmentation":
+        call = lambda: _native.lccp_segmentation(xyz, rgb)  # noqa: E731
+    else:
+        call = lambda: CALLS[name](xyz, rgb, labels, normals)  # noqa: E731
+    assert ticks_during(call, repeats=3) > 0
