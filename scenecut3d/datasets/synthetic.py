@@ -801,8 +801,11 @@ def _fragmented(mask):
     return bool((ndimage.binary_fill_holes(core) & ~mask).any())
 
 
-def _choose_camera(layout, renderer, intr):
-    """Rejection-sample a camera pose whose coarse view shows what the tests rely on."""
+def _choose_camera(layout, renderer, intr, relaxed=False):
+    """Rejection-sample a camera pose whose coarse view shows what the tests rely on.
+
+    ``relaxed``: take the first pose that sees enough floor and table top, nothing too near.
+    """
     rng = np.random.default_rng([layout.seed, 0xCA3, layout.variant])
     lx, ly, _ = layout.room
     table = layout.table
@@ -863,6 +866,8 @@ def _choose_camera(layout, renderer, intr):
         score = sum(checks) + 0.3 * wanted + 0.1 * min(loose_seen, 6) / 6 + 0.05 * min(frac[top_id], 0.2)
         if score > best_score:
             best, best_score = (rot, origin), score
+        if relaxed and checks[0] and checks[2] and checks[6]:
+            return rot, origin, True, score
         if all(checks):
             if not passed:
                 best, best_score, passed, passed_at = (rot, origin), score, True, evaluated
@@ -1048,6 +1053,7 @@ def generate_scene(
     *,
     noise: bool = True,
     n_objects: int | None = None,
+    relaxed_camera: bool = False,
 ) -> SyntheticScene:
     """Generate one synthetic indoor RGB-D frame with exact ground truth.
 
@@ -1067,6 +1073,11 @@ def generate_scene(
         Number of loose objects to place (on the floor and the table); random 5–9 by default.
         From 2 on, two of them are a pair of touching boxes on the table. Objects that do not fit
         are dropped, so this is an upper bound.
+    relaxed_camera : bool
+        Accept the first camera pose that sees at least 5 % floor and 3 % table top, and almost
+        nothing nearer than the sensor's 0.4 m, from the first layout variant (faster, more varied views; the touching
+        boxes, pictures and walls may be out of view). ``False`` (default) applies every check
+        listed in the notes.
 
     Returns
     -------
@@ -1102,10 +1113,10 @@ def generate_scene(
         raise ValueError(f"seed must be >= 0, got {seed}")
     # a few layout variants in case no camera pose shows everything the tests rely on
     chosen, chosen_score = None, -1.0
-    for variant in range(6):
+    for variant in range(1 if relaxed_camera else 6):
         layout = _Layout(seed, n_objects, variant)
         renderer = _Renderer(layout)
-        rot, origin, passed, score = _choose_camera(layout, renderer, intrinsics)
+        rot, origin, passed, score = _choose_camera(layout, renderer, intrinsics, relaxed_camera)
         if passed:
             chosen = (layout, renderer, rot, origin)
             break
