@@ -75,7 +75,14 @@ class Hierarchy:
         return upsample(ucm, self.factor, self.leaf_labels.shape)
 
     def horizontal_cut(self, level: float) -> np.ndarray:
-        """(H, W) int32 labels of the flat segmentation at UCM ``level`` (regions merged below it), 1-based."""
+        """(H, W) int32 labels of the flat segmentation at UCM ``level`` (regions merged below it), 1-based.
+
+        ``level`` is a finite number; below 0 it gives the leaves, above 1 one region.
+        """
+        if isinstance(level, (bool, np.bool_)) or not isinstance(level, (int, float, np.integer, np.floating)):
+            raise TypeError(f"level must be a number, got {level!r}")
+        if not math.isfinite(level):
+            raise ValueError(f"level must be finite, got {level}")
         explorer = hg.HorizontalCutExplorer(self.tree, self.altitudes)
         cut = explorer.horizontal_cut_from_altitude(float(level))
         leaf_region = np.asarray(cut.labelisation_leaves(self.tree, self._leaf_graph, handle_rag=False)).ravel()
@@ -148,6 +155,10 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
     Segmentation", IEEE TPAMI 33(5), 2011.
     """
     config = config or SceneCutConfig()
+    if not isinstance(boundary, BoundaryMap):
+        raise TypeError(f"boundary must be a BoundaryMap, got {type(boundary).__name__}")
+    if isinstance(factor, (bool, np.bool_)) or not isinstance(factor, (int, np.integer)) or factor < 1:
+        raise ValueError(f"factor must be a positive integer, got {factor!r}")
     k = int(factor)
     small_shape = boundary.shape
     shape = shape or (small_shape[0] * k, small_shape[1] * k)

@@ -6,6 +6,7 @@ into one surface (a floor split by chairs is one segment), every other selected 
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -102,6 +103,12 @@ class Segmentation:
         return len(self.segments)
 
     def __getitem__(self, segment_id: int) -> Segment:
+        if isinstance(segment_id, (bool, np.bool_)):
+            raise TypeError("segment id must be an integer, got bool")
+        try:
+            segment_id = operator.index(segment_id)
+        except TypeError:
+            raise TypeError(f"segment id must be an integer, got {type(segment_id).__name__}") from None
         if not 1 <= segment_id <= len(self.segments):
             raise KeyError(f"no segment {segment_id}: ids run from 1 to {len(self.segments)}")
         return self.segments[segment_id - 1]
@@ -130,8 +137,13 @@ class Segmentation:
         """(H, W, 3) uint8 picture: the colour image with every segment tinted and outlined.
 
         Objects get saturated tints; planes get pale tints with diagonal stripes, so the two
-        kinds are told apart at a glance. Segment borders are drawn in black.
+        kinds are told apart at a glance. Segment borders are drawn in black. ``alpha`` in [0, 1]
+        is the weight of the tint.
         """
+        if isinstance(alpha, (bool, np.bool_)) or not isinstance(alpha, (int, float, np.integer, np.floating)):
+            raise TypeError(f"alpha must be a number, got {alpha!r}")
+        if not 0 <= alpha <= 1:
+            raise ValueError(f"alpha must be in [0, 1], got {alpha}")
         h, w = self.labels.shape
         palette = segment_palette(len(self.segments) + 1)
         kinds = self.kind_image()

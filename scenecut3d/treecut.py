@@ -64,6 +64,8 @@ def optimal_cut(tree: hg.Tree, node_score: np.ndarray) -> Cut:
     >>> optimal_cut(tree, np.array([-1.0, -1.0, -2.0, -1.5, -9.0])).nodes
     array([2, 3])
     """
+    if not isinstance(tree, hg.Tree):
+        raise TypeError(f"tree must be a higra.Tree, got {type(tree).__name__}")
     node_score = np.asarray(node_score, dtype=np.float64)
     if node_score.shape != (tree.num_vertices(),):
         raise ValueError(f"node_score must have one value per tree node ({tree.num_vertices()}), got shape {node_score.shape}")
