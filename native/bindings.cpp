@@ -57,6 +57,10 @@ py::array_t<T, py::array::c_style> require(const py::object& obj, const char* na
   for (std::size_t i = 0; ok && i < shape.size(); ++i) ok = shape[i] < 0 || a.shape(i) == shape[i];
   if (!ok)
     throw py::value_error(std::string(name) + " must have shape " + shape_text + ", got " + shape_str(a));
+  // Before any copy: a broadcast view can describe far more pixels than memory holds.
+  if (a.ndim() >= 2 && static_cast<std::int64_t>(a.shape(0)) * a.shape(1) > kMaxPixels)
+    throw py::value_error(std::string(name) + " has " + std::to_string(a.shape(0) * a.shape(1)) + " pixels; at most " +
+                          std::to_string(kMaxPixels) + " (2**28) are supported");
   // No copy when already C-contiguous (the common case); a contiguous copy otherwise.
   auto contiguous = py::array_t<T, py::array::c_style>::ensure(a);
   if (!contiguous) throw std::runtime_error(std::string("cannot make a C-contiguous copy of ") + name);
@@ -68,14 +72,12 @@ struct ImageSize {
   std::size_t pixels() const { return static_cast<std::size_t>(height) * static_cast<std::size_t>(width); }
 };
 
+// (H, W) of an array that require() accepted (so H·W <= kMaxPixels), at least min_side on each side.
 ImageSize image_size(const py::array& xyz, const char* name, int min_side) {
   const std::int64_t h = xyz.shape(0), w = xyz.shape(1);
   if (h < min_side || w < min_side)
     throw py::value_error(std::string(name) + " must be at least " + std::to_string(min_side) + "x" +
                           std::to_string(min_side) + " pixels, got shape " + shape_str(xyz));
-  if (h * w > kMaxPixels)
-    throw py::value_error(std::string(name) + " has " + std::to_string(h * w) + " pixels; at most " +
-                          std::to_string(kMaxPixels) + " are supported");
   return {static_cast<int>(h), static_cast<int>(w)};
 }
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenecut3d import _native
-from scenecut3d.frame import Frame
+from scenecut3d.frame import MAX_PIXELS, Frame
 
 __all__ = [
     "estimate_normals",
@@ -66,6 +66,8 @@ def _check_shape(array: np.ndarray, name: str, channels: int | None, shape: tupl
         ok = array.ndim == 3 and array.shape[2] == channels
     if not ok:
         raise ValueError(f"{name} must have shape {expected}, got {array.shape}")
+    if array.shape[0] * array.shape[1] > MAX_PIXELS:
+        raise ValueError(f"{name} has {array.shape[0] * array.shape[1]} pixels; at most {MAX_PIXELS} (2**28) are supported")
     if shape is not None and tuple(array.shape[:2]) != tuple(shape):
         raise ValueError(f"{name} is {array.shape[1]}×{array.shape[0]} but xyz is {shape[1]}×{shape[0]}")
 
