@@ -351,35 +351,41 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     out = Path(out).absolute()  # workers may run in another directory
     if out.exists() and not out.is_dir():
         raise ValueError(f"output folder {os.fspath(out)!r} is occupied by a file")
-    out.mkdir(parents=True, exist_ok=True)
-    _remove_temporary_files(out)  # a summary being written when an earlier run was killed
     if progress is None:
         progress = sys.stderr.isatty()
 
     results = {}
     start = time.perf_counter()
-    todo = [ref for ref in frames if overwrite or not (out / ref.name / "segments.json").is_file()]
-    names_todo = {ref.name for ref in todo}
-    skipped = [FrameResult(name, "skipped") for name in ids if name not in names_todo]
-    # The frames still to do are segmented even if a file appears meanwhile: a repeated attempt
-    # (after a worker died) then counts as done, not skipped.
-    task = functools.partial(segment_frame, out=out, config=config, ply=ply, glb=glb, overwrite=True)
-    with tqdm(total=len(frames), initial=len(skipped), unit="frame", desc="segmenting", disable=not progress,
-              file=sys.stderr, dynamic_ncols=True) as bar:
-        def record(result):
-            results[result.id] = result
-            bar.update()
-            if on_result is not None:
-                on_result(result)
-
-        for result in skipped:
-            results[result.id] = result
-            if on_result is not None:
-                on_result(result)
-        if engine == "local":
-            description = _run_local(todo, task, config, workers, record)
+    with contextlib.ExitStack() as stack:
+        if engine == "dask":
+            client = _dask_client(stack, workers, scheduler, client)
+            client.submit(_check_pipeline, config, key=f"scenecut3d-config-{uuid.uuid4().hex}").result()
         else:
-            description = _run_dask(todo, task, config, workers, scheduler, client, record)
+            _check_pipeline(config)
+        out.mkdir(parents=True, exist_ok=True)
+        _remove_temporary_files(out)  # a summary being written when an earlier run was killed
+        todo = [ref for ref in frames if overwrite or not (out / ref.name / "segments.json").is_file()]
+        names_todo = {ref.name for ref in todo}
+        skipped = [FrameResult(name, "skipped") for name in ids if name not in names_todo]
+        # The frames still to do are segmented even if a file appears meanwhile: a repeated attempt
+        # (after a worker died) then counts as done, not skipped.
+        task = functools.partial(segment_frame, out=out, config=config, ply=ply, glb=glb, overwrite=True)
+        with tqdm(total=len(frames), initial=len(skipped), unit="frame", desc="segmenting", disable=not progress,
+                  file=sys.stderr, dynamic_ncols=True) as bar:
+            def record(result):
+                results[result.id] = result
+                bar.update()
+                if on_result is not None:
+                    on_result(result)
+
+            for result in skipped:
+                results[result.id] = result
+                if on_result is not None:
+                    on_result(result)
+            if engine == "local":
+                description = _run_local(todo, task, config, workers, record)
+            else:
+                description = _run_dask(todo, task, client, record)
     summary = BatchSummary(os.fspath(dataset.root), out, [results[i] for i in ids], time.perf_counter() - start,
                            description)
     try:
@@ -394,7 +400,6 @@ def _run_local(todo: list, task, config, workers: int | None, record) -> str:
     """Run ``task`` over ``todo`` here or in a process pool; returns the engine's description."""
     if not todo:
         return "local"
-    _check_pipeline(config)
     n = min(workers, len(todo)) if workers else min(default_workers(), -(-len(todo) // _FRAMES_PER_PROCESS))
     if n == 1:
         for ref in todo:
@@ -457,49 +462,53 @@ def _absolute(ref):
     return dataclasses.replace(ref, color=Path(ref.color).absolute(), depth=Path(ref.depth).absolute())
 
 
-def _run_dask(todo: list, task, config, workers: int | None, scheduler, client, record) -> str:
+def _dask_client(stack: contextlib.ExitStack, workers: int | None, scheduler, client):
+    """``client``, else a client of ``scheduler``, else of a LocalCluster of ``workers`` processes; closed with ``stack``."""
+    distributed = _import_distributed()
+    if client is not None:
+        return client
+    if scheduler is None:
+        cluster = stack.enter_context(distributed.LocalCluster(
+            n_workers=workers or default_workers(), threads_per_worker=1, processes=True, dashboard_address=None))
+        return stack.enter_context(distributed.Client(cluster, set_as_default=False))
+    try:
+        return stack.enter_context(distributed.Client(scheduler, set_as_default=False))
+    except OSError as e:
+        raise OSError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from e
+
+
+def _run_dask(todo: list, task, client, record) -> str:
     """Run ``task`` over ``todo`` as Dask tasks, a bounded number in flight; returns the engine's description."""
     distributed = _import_distributed()
-    with contextlib.ExitStack() as stack:
-        if client is None and scheduler is None:
-            cluster = stack.enter_context(distributed.LocalCluster(
-                n_workers=workers or default_workers(), threads_per_worker=1, processes=True, dashboard_address=None))
-            client = stack.enter_context(distributed.Client(cluster, set_as_default=False))
-        elif client is None:
+    description = f"dask {client.scheduler.address}, {len(client.scheduler_info()['workers'])} workers"
+    if not todo:
+        return description
+    token = uuid.uuid4().hex[:12]
+    # Enough tasks in flight to keep every worker busy, few enough for millions of frames.
+    window = max(64, 4 * sum(client.nthreads().values()))
+    queue = (_absolute(ref) for ref in todo)
+    in_flight = {}
+
+    def submit(ref):
+        future = client.submit(task, ref, key=f"scenecut3d-frame-{token}-{ref.name}")
+        in_flight[future.key] = (ref.name, future)
+        return future
+
+    completed = distributed.as_completed([submit(ref) for ref in itertools.islice(queue, window)], loop=client.loop)
+    try:
+        for future in completed:
+            name, _ = in_flight.pop(future.key)
             try:
-                client = stack.enter_context(distributed.Client(scheduler, set_as_default=False))
-            except OSError as e:
-                raise OSError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from e
-        description = f"dask {client.scheduler.address}, {len(client.scheduler_info()['workers'])} workers"
-        if not todo:
-            return description
-        token = uuid.uuid4().hex[:12]
-        client.submit(_check_pipeline, config, key=f"scenecut3d-config-{token}").result()
-        # Enough tasks in flight to keep every worker busy, few enough for millions of frames.
-        window = max(64, 4 * sum(client.nthreads().values()))
-        queue = iter(_absolute(ref) for ref in todo)
-        in_flight = {}
-
-        def submit(ref):
-            future = client.submit(task, ref, key=f"scenecut3d-frame-{token}-{ref.name}")
-            in_flight[future.key] = (ref.name, future)
-            return future
-
-        completed = distributed.as_completed([submit(ref) for ref in itertools.islice(queue, window)], loop=client.loop)
-        try:
-            for future in completed:
-                name, _ = in_flight.pop(future.key)
-                try:
-                    result = future.result()
-                except distributed.KilledWorker as e:
-                    result = FrameResult(name, "failed", f"{_WORKER_DIED}, on every attempt: {e}")
-                except Exception as e:  # noqa: BLE001 - the task could not run at all; the batch goes on
-                    result = FrameResult(name, "failed", _message(e))
-                future.release()
-                record(result)
-                for ref in itertools.islice(queue, 1):
-                    completed.add(submit(ref))
-        except BaseException:
-            client.cancel([f for _, f in in_flight.values()])
-            raise
+                result = future.result()
+            except distributed.KilledWorker as e:
+                result = FrameResult(name, "failed", f"{_WORKER_DIED}, on every attempt: {e}")
+            except Exception as e:  # noqa: BLE001 - the task could not run at all; the batch goes on
+                result = FrameResult(name, "failed", _message(e))
+            future.release()
+            record(result)
+            for ref in itertools.islice(queue, 1):
+                completed.add(submit(ref))
+    except BaseException:
+        client.cancel([f for _, f in in_flight.values()])
+        raise
     return description

@@ -6,9 +6,15 @@ reader under test.
 
 from __future__ import annotations
 
+import dataclasses
+import errno
 import json
 import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +24,7 @@ from PIL import Image
 
 from scenecut3d.batch import SUMMARY_FILE, segment_dataset, segment_frame
 from scenecut3d.datasets import CAMERAS, open_dataset, read_folder, read_icl, read_tum
-from scenecut3d.datasets.sequences import associate, read_trajectory_log
+from scenecut3d.datasets.sequences import FrameRef, Sequence, associate, read_trajectory_log
 from scenecut3d.datasets.synthetic import write_scene
 from scenecut3d.frame import read_image
 
@@ -254,3 +260,151 @@ def test_batch_of_a_sequence_takes_no_reader_options(tmp_path, pairs):
         segment_dataset(open_dataset(pairs), tmp_path / "out", camera="tum_fr1")
     summary = segment_dataset(open_dataset(pairs), tmp_path / "out", max_frames=1)
     assert [r.id for r in summary.results] == ["f1"]
+
+
+def test_batch_default_workers(tmp_path, pairs, monkeypatch):
+    """One process per core, at most one per 16 frames to segment."""
+    from scenecut3d import batch
+
+    assert batch.default_workers() == len(os.sched_getaffinity(0))
+    # 3 frames: fewer than 16 per process, so they run here
+    assert segment_dataset(pairs, tmp_path / "out").engine == "local, 1 process"
+    monkeypatch.setattr(batch, "_FRAMES_PER_PROCESS", 1)
+    n = min(3, batch.default_workers())
+    summary = segment_dataset(pairs, tmp_path / "out2")
+    assert summary.ok and summary.engine == ("local, 1 process" if n == 1 else f"local, {n} processes")
+
+
+# -- robustness ------------------------------------------------------------------------------------
+
+
+def no_temporary_files(folder: Path) -> bool:
+    return not [p for p in folder.rglob(".*")]
+
+
+def test_every_kind_of_broken_input_fails_alone(tmp_path, small_scene):
+    for stem in ("good", "truncated_color", "garbage_color", "vanished_depth", "truncated_depth"):
+        write_scene(small_scene, tmp_path / "data", stem)
+    data = tmp_path / "data"
+    png = (data / "good_color.png").read_bytes()
+    (data / "truncated_color_color.png").write_bytes(png[: len(png) // 2])
+    (data / "garbage_color_color.png").write_bytes(b"not an image at all" * 8)
+    depth = (data / "good_depth.png").read_bytes()
+    (data / "truncated_depth_depth.png").write_bytes(depth[: len(depth) // 3])
+    dataset = open_dataset(data)
+    (data / "vanished_depth_depth.png").unlink()  # listed, then gone (a network share, a cleaner)
+    summary = segment_dataset(dataset, tmp_path / "out", workers=1)
+    status = {r.id: r.status for r in summary.results}
+    assert status == {"garbage_color": "failed", "good": "done", "truncated_color": "failed",
+                      "truncated_depth": "failed", "vanished_depth": "failed"}
+    for r in summary.failed:
+        assert r.id in r.message and "Traceback" not in r.message, r  # the message names the file
+    assert listing(tmp_path / "out") == [SUMMARY_FILE, "good"]
+
+
+def enospc():
+    return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_a_full_disk_fails_the_frame_it_hits(tmp_path, pairs, monkeypatch):
+    from scenecut3d import export
+
+    save_png = export._save_png
+
+    def fill_up_on_f2_overlay(tmp, image):  # labels.png's temporary file is written by then
+        if tmp.parent.name == "f2" and tmp.name.startswith(".overlay.png."):
+            raise enospc()
+        save_png(tmp, image)
+
+    monkeypatch.setattr(export, "_save_png", fill_up_on_f2_overlay)
+    summary = segment_dataset(pairs, tmp_path / "out", workers=1)
+    assert [r.status for r in summary.results] == ["done", "failed", "done"]
+    assert summary.failed[0].message == f"cannot write {tmp_path / 'out' / 'f2'}: No space left on device"
+    assert listing(tmp_path / "out") == [SUMMARY_FILE, "f1", "f10"] and no_temporary_files(tmp_path / "out")
+
+
+def test_a_summary_that_cannot_be_written(tmp_path, pairs, monkeypatch, capsys):
+    from scenecut3d import export
+    from scenecut3d.cli import main
+
+    out = tmp_path / "out"
+    segment_dataset(pairs, out, workers=1, max_frames=1)
+    before = (out / SUMMARY_FILE).read_text()
+    save_json = export._save_json
+
+    def fill_up_on_the_summary(tmp, data):
+        if tmp.name.startswith(f".{SUMMARY_FILE}."):
+            raise enospc()
+        save_json(tmp, data)
+
+    monkeypatch.setattr(export, "_save_json", fill_up_on_the_summary)
+    with pytest.raises(OSError, match="3 frames: 2 segmented, 1 already done, 0 failed .* but the summary .* could "
+                                      "not be written: No space left on device") as error:
+        segment_dataset(pairs, out, workers=1)
+    assert error.value.errno == errno.ENOSPC
+    # the frames are finished, the last complete summary stays, nothing is half-written
+    assert listing(out) == [SUMMARY_FILE, "f1", "f10", "f2"] and no_temporary_files(out)
+    assert (out / SUMMARY_FILE).read_text() == before
+    assert main(["batch", str(pairs), "-o", str(out), "--overwrite", "--workers", "1"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "No space left on device" in err and SUMMARY_FILE in err
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class KillsItsProcess(FrameRef):
+    """A frame whose reading kills the process reading it, as a segfault or the OOM killer would."""
+
+    def frame(self):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_a_frame_that_kills_its_worker_process_fails_alone(tmp_path, pairs):
+    refs = open_dataset(pairs)
+    fields = {f.name: getattr(refs[1], f.name) for f in dataclasses.fields(refs[1])}
+    dataset = Sequence(pairs, "folder", [refs[0], KillsItsProcess(**fields), refs[2]])
+    summary = segment_dataset(dataset, tmp_path / "out", workers=2)
+    assert [r.status for r in summary.results] == ["done", "failed", "done"]
+    assert "worker process died" in summary.failed[0].message
+    assert listing(tmp_path / "out") == [SUMMARY_FILE, "f1", "f10"] and no_temporary_files(tmp_path / "out")
+
+
+def test_a_killed_batch_resumes_and_leaves_nothing_half_written(tmp_path, small_scene):
+    from scenecut3d.cli import main
+
+    names = [f"k{i:02d}" for i in range(12)]
+    for name in names:
+        write_scene(small_scene, tmp_path / "data", name)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "scenecut3d.cli", "batch", str(tmp_path / "data"), "-o", str(out),
+                             "--workers", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(out.glob("*/segments.json"))) < 2 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the batch and its worker processes
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    finished = {p.parent.name for p in out.glob("*/segments.json")}
+    assert 2 <= len(finished) < len(names) and not (out / SUMMARY_FILE).exists()
+    for name in finished:  # what the kill left is complete
+        json.loads((out / name / "segments.json").read_text(encoding="utf-8"))
+        assert read_image(out / name / "labels.png").shape == small_scene.depth.shape
+    # what a process killed while writing leaves: temporary files of a frame and of the summary
+    unfinished = sorted(set(names) - finished)[0]
+    (out / unfinished).mkdir(exist_ok=True)
+    (out / unfinished / ".labels.png.k2x9_q1a.png").write_bytes(b"\x89PNG half")
+    (out / f".{SUMMARY_FILE}.3jd8s_0q.json").write_text('{"dataset": ')
+
+    assert main(["batch", str(tmp_path / "data"), "-o", str(out), "--workers", "1"]) == 0
+    report = json.loads((out / SUMMARY_FILE).read_text(encoding="utf-8"))
+    assert [r["id"] for r in report["results"]] == names
+    assert {r["id"] for r in report["results"] if r["status"] == "skipped"} == finished
+    assert {r["id"] for r in report["results"] if r["status"] == "done"} == set(names) - finished
+    assert listing(out) == sorted([*names, SUMMARY_FILE]) and no_temporary_files(out)
+    labels = [read_image(out / name / "labels.png") for name in names]
+    for name, image in zip(names, labels):
+        assert listing(out / name) == ["labels.png", "overlay.png", "segments.json"]
+        json.loads((out / name / "segments.json").read_text(encoding="utf-8"))
+        np.testing.assert_array_equal(image, labels[0])  # every frame is the same scene

@@ -104,9 +104,9 @@ def assert_one_line_error(run, *needles):
 
 @pytest.mark.parametrize(("name", "expected"), [
     ("help", ["usage: scenecut3d", "demo", "segment"]),
-    ("demo_help", ["usage: scenecut3d demo", "--output"]),
+    ("demo_help", ["usage: scenecut3d demo", "--output", "--boundary-model PATH"]),
     ("segment_help", ["usage: scenecut3d segment", "--color", "--depth", "--intrinsics", "--camera", "--depth-scale",
-                      "--ply", "--glb", "tum_fr1"]),
+                      "--ply", "--glb", "tum_fr1", "--boundary-model PATH"]),
 ])
 def test_help(cli, name, expected):
     run = cli.runs[name]
@@ -210,7 +210,8 @@ def test_batch_help(capsys):
     assert exit_info.value.code == 0
     out = capsys.readouterr().out
     for text in ["usage: scenecut3d batch", "dataset", "--output", "--workers", "--progress", "--camera", "tum_fr3",
-                 "rgb.txt", "trajectory.log", "3 (batch)"]:
+                 "rgb.txt", "trajectory.log", "3 (batch)", "--engine {local,dask}", "--scheduler ADDRESS",
+                 "scenecut3d[dask]", "--boundary-model PATH"]:
         assert text in out
 
 
@@ -220,6 +221,8 @@ def test_batch_help(capsys):
     ("dataset", ["--workers", "0"], "workers"),
     ("dataset", ["--depth-scale", "-1"], "depth_scale"),
     ("dataset", ["--camera", "tum_fr1", "--intrinsics", "k.json"], "not allowed with"),
+    ("dataset", ["--engine", "local", "--scheduler", "tcp://127.0.0.1:8786"], "needs the dask engine"),
+    ("dataset", ["--boundary-model", "nowhere.onnx"], "nowhere.onnx"),
 ])
 def test_batch_bad_dataset_or_options(cli, tmp_path, capsys, dataset, extra, needle):
     (tmp_path / "empty").mkdir()
@@ -327,3 +330,11 @@ def test_invalid_values_exit_2_with_a_message(cli, tmp_path, capsys):
                  "-o", str(tmp_path / "c")]) == 2
     assert "f_color.png" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == []
+
+
+@pytest.mark.parametrize("command", ["segment", "demo"])
+def test_a_missing_boundary_model_is_named(cli, tmp_path, capsys, command):
+    argv = segment_args(cli, tmp_path / "o") if command == "segment" else ["demo", "-o", str(tmp_path / "o")]
+    code, err = run_main([*argv, "--boundary-model", str(tmp_path / "nowhere.onnx")], capsys)
+    assert code == 2 and err.count("\n") == 1 and "nowhere.onnx" in err
+    assert not (tmp_path / "o").exists()
