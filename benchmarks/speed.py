@@ -6,13 +6,19 @@
   (``scenecut3d.baselines``) and of Open3D ``estimate_normals`` on the same cloud.
 * Size table: total time and peak resident memory of every method at 320×240, 640×480 and
   1280×960, each (size, method) measured in a fresh subprocess.
+* Memory table: peak resident memory of scenecut3d on one 640×480 and one 1280×960 frame, each
+  in a fresh subprocess (taken from the size table when it ran).
+* Batch table: frames/s of ``scenecut3d.batch.segment_dataset`` over a folder of generated
+  640×480 frames (outputs written) in one process, in the local process pool (one process per
+  core) and on a two-worker Dask ``LocalCluster``; medians over interleaved runs, ratios to one
+  process.
 
 Medians everywhere: the machine is shared and noisy, so compare the ratios to the methods measured
 in the same run rather than absolute times across runs. Prints tables; asserts nothing.
 
 Usage::
 
-    python3 benchmarks/speed.py [--quick] [--methods scenecut3d,pcl,...] [--no-sizes] [--out DIR]
+    python3 benchmarks/speed.py [--quick] [--methods scenecut3d,pcl,...] [--no-sizes] [--no-memory] [--no-batch] [--out DIR]
 """
 
 from __future__ import annotations
@@ -20,19 +26,25 @@ from __future__ import annotations
 import bench_common as bc  # first: sets OPENBLAS_NUM_THREADS before numpy is imported
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
 import resource  # noqa: E402
+import shutil  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
+import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 SIZES = ((320, 240), (640, 480), (1280, 960))
+MEMORY_SIZES = ((640, 480), (1280, 960))
 # (full default, --quick) for the settings --quick shrinks.
-SETTINGS = {"frames": (8, 2), "repeats": (3, 1), "size_runs": (3, 1)}
+SETTINGS = {"frames": (8, 2), "repeats": (3, 1), "size_runs": (3, 1), "batch_frames": (32, 8), "batch_repeats": (3, 1)}
+# Distinct generated scenes in the batch dataset; the other frames are copies of them.
+BATCH_SCENES = 8
 
 
 def open3d_normals_timer(frame):
@@ -224,6 +236,94 @@ def print_sizes(results: list[dict], runs: int) -> None:
                    "warm-up run) and frame loading")
 
 
+def print_memory(results: list[dict]) -> dict:
+    """Peak RSS of scenecut3d on one frame per size, from :func:`measure_size` results."""
+    rows, out = [], {}
+    for r in results:
+        m = r["methods"].get("scenecut3d")
+        if m is None or "error" in m:
+            continue
+        key = f"{r['width']}x{r['height']}"
+        out[key] = {"peak_mb": m["peak_mb"], "rss_before_mb": m["rss_before_mb"], "delta_mb": m["delta_mb"],
+                    "vm_hwm_mb": m["vm_hwm_mb"]}
+        rows.append([key, f"{m['peak_mb']:.0f}", f"{m['rss_before_mb']:.0f}", f"{m['delta_mb']:.0f}"])
+    base = out.get("640x480")
+    for row in rows:
+        row.append(f"{bc.ratio(out[row[0]]['peak_mb'], base['peak_mb']):.2f}x" if base else "")
+    bc.print_table("Peak resident memory of scenecut3d on one frame (fresh subprocess per size)",
+                   ["size", "peak RSS MB", "after imports MB", "delta MB", "peak vs 640x480"], rows,
+                   "peak = ru_maxrss of the subprocess; delta = peak minus the RSS after imports and frame loading")
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# Batch engines
+
+
+def write_batch_dataset(folder: Path, n_frames: int) -> None:
+    """``n_frames`` 640x480 frames in the flat write_scene layout: BATCH_SCENES generated scenes, then copies."""
+    from scenecut3d.datasets.synthetic import generate_scene, write_scene
+
+    for k in range(min(n_frames, BATCH_SCENES)):
+        write_scene(generate_scene(k), folder, f"{k:04d}")
+    for k in range(BATCH_SCENES, n_frames):
+        for suffix in ("_color.png", "_depth.png", ".json"):
+            shutil.copy(folder / f"{k % BATCH_SCENES:04d}{suffix}", folder / f"{k:04d}{suffix}")
+
+
+def batch_benchmark(n_frames: int, repeats: int) -> dict:
+    """frames/s of segment_dataset: 1 process, the local pool, a 2-worker Dask LocalCluster (interleaved runs)."""
+    from scenecut3d.batch import segment_dataset, default_workers
+
+    pool = default_workers()
+    engines = {"1 process": {"workers": 1}, f"local pool ({pool} processes)": {"workers": pool}}
+    result = {"frames": n_frames, "repeats": repeats, "engines": {}}
+    with contextlib.ExitStack() as stack:
+        try:
+            import distributed
+        except ImportError:
+            distributed = None
+            result["dask"] = "not installed (pip install 'scenecut3d[dask]')"
+        if distributed is not None:
+            start = time.perf_counter()
+            cluster = stack.enter_context(distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                                                   host="127.0.0.1", dashboard_address=None))
+            client = stack.enter_context(distributed.Client(cluster, set_as_default=False))
+            result["dask_cluster_start_s"] = time.perf_counter() - start
+            engines["Dask LocalCluster (2 workers)"] = {"client": client}
+        tmp = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="scenecut3d_batch_")))
+        write_batch_dataset(tmp / "data", n_frames)
+        for name, options in engines.items():  # warm-up: this process's pipeline, the cluster's workers
+            segment_dataset(tmp / "data", tmp / "warm-up", max_frames=2, overwrite=True, **options)
+        for repeat in range(repeats):
+            for name, options in engines.items():
+                out = tmp / f"out_{repeat}_{len(result['engines'].get(name, []))}"
+                summary = segment_dataset(tmp / "data", out, **options)
+                if not summary.ok:
+                    raise RuntimeError(f"batch benchmark: {summary.report()}")
+                result["engines"].setdefault(name, []).append({"elapsed_s": summary.elapsed,
+                                                               "frames_per_second": summary.frames_per_second})
+                print(f"  {name}: {summary.frames_per_second:.2f} frames/s", flush=True)
+                shutil.rmtree(out)
+    return result
+
+
+def print_batch(result: dict) -> dict:
+    fps = {name: bc.median(r["frames_per_second"] for r in runs) for name, runs in result["engines"].items()}
+    ref = fps.get("1 process")
+    rows = [[name, f"{v:.2f}", f"{bc.ratio(v, ref):.2f}x"] for name, v in fps.items()]
+    note = (f"medians of {result['repeats']} interleaved run(s) of {result['frames']} 640x480 frames "
+            f"({BATCH_SCENES} distinct scenes), outputs written; wall time of segment_dataset: the local pool "
+            "starts its processes in every run, this process and the Dask workers are warm")
+    if "dask_cluster_start_s" in result:
+        note += f" (the cluster took {result['dask_cluster_start_s']:.1f} s to start, not counted)"
+    if "dask" in result:
+        note += f"; Dask: {result['dask']}"
+    bc.print_table("Batch segmentation throughput (scenecut3d.batch.segment_dataset)",
+                   ["engine", "frames/s", "vs 1 process"], rows, note)
+    return fps
+
+
 # ------------------------------------------------------------------------------------------------
 
 
@@ -232,6 +332,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeats", type=int, help="runs per frame after one warm-up [3]")
     p.add_argument("--size-runs", type=int, help="runs per image size and method after one warm-up [3]")
     p.add_argument("--sizes", action=argparse.BooleanOptionalAction, default=True, help="run the image-size table")
+    p.add_argument("--memory", action=argparse.BooleanOptionalAction, default=True,
+                   help="run the memory table (from the size table when it runs scenecut3d)")
+    p.add_argument("--batch", action=argparse.BooleanOptionalAction, default=True, help="run the batch-engine table")
+    p.add_argument("--batch-frames", type=int, help="frames in the batch dataset [32]")
+    p.add_argument("--batch-repeats", type=int, help="runs per batch engine after a warm-up [3]")
 
 
 def finish_arguments(args) -> None:
@@ -251,6 +356,18 @@ def run(args) -> dict:
         print(f"\nimage sizes: {', '.join(f'{w}x{h}' for w, h in SIZES)} ...", flush=True)
         speed["sizes"] = size_benchmark(args.methods, args.size_runs)
         print_sizes(speed["sizes"], args.size_runs)
+    if args.memory:
+        sizes = [r for r in speed.get("sizes", []) if (r["width"], r["height"]) in MEMORY_SIZES
+                 and "scenecut3d" in r["methods"]]
+        if not sizes:
+            print(f"\nmemory: scenecut3d at {', '.join(f'{w}x{h}' for w, h in MEMORY_SIZES)} ...", flush=True)
+            with tempfile.TemporaryDirectory(prefix="scenecut3d_bench_") as tmp:
+                sizes = [measure_size(w, h, ["scenecut3d"], args.size_runs, Path(tmp)) for w, h in MEMORY_SIZES]
+        speed["memory"] = print_memory(sizes)
+    if args.batch:
+        print(f"\nbatch engines: {args.batch_frames} frames x {args.batch_repeats} runs ...", flush=True)
+        speed["batch"] = batch_benchmark(args.batch_frames, args.batch_repeats)
+        speed["batch"]["summary_frames_per_second"] = print_batch(speed["batch"])
     return speed
 
 
