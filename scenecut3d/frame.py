@@ -342,7 +342,7 @@ class Frame:
             depth = rgbd.depth.as_tensor().cpu().numpy()
         else:
             raise TypeError(f"expected an open3d RGBDImage, got {type(rgbd).__name__}")
-        if color.size == 0 or depth.size == 0:
+        if color.ndim < 2 or depth.ndim < 2 or color.size == 0 or depth.size == 0:
             raise ValueError("the RGBDImage is empty")
         intrinsics = _intrinsics_from_any(intrinsic) if intrinsic is not None else None
         return cls.from_arrays(color, depth, intrinsics, depth_scale)
