@@ -285,6 +285,15 @@ class Frame:
         depth_scale : float, optional
             Raw units per metre: ``depth_metres = depth / depth_scale``. Defaults to 1000 (millimetres:
             NYU, Kinect, RealSense) for integer depth and 1 (metres) for floating-point depth. TUM uses 5000.
+
+        Raises
+        ------
+        TypeError
+            Arrays of an unusable dtype, a non-numeric ``depth_scale`` or intrinsics of an unusable type.
+        ValueError
+            Empty images or more than :data:`MAX_PIXELS` pixels, shapes that do not match each other or
+            the intrinsics, negative depth, a non-positive ``depth_scale``, or no valid pixel at all.
+            docs/robustness.md lists every case.
         """
         depth_m = _depth_to_metres(depth, depth_scale)
         color8 = _colour_to_uint8(color)
@@ -401,7 +410,8 @@ def as_frame(data, intrinsic=None, depth_scale: float | None = None) -> Frame:
     """Turn what the user has into a :class:`Frame`.
 
     ``data`` is a :class:`Frame`, an Open3D ``RGBDImage`` (legacy or tensor), or a ``(color, depth)``
-    pair of arrays or of image paths.
+    pair of arrays or of image paths. Anything else is a ``TypeError``; bad arrays, files or
+    intrinsics raise as in :meth:`Frame.from_arrays` (docs/robustness.md lists every case).
     """
     if isinstance(data, Frame):
         return data

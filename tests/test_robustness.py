@@ -108,6 +108,7 @@ REFUSED = [
                                                       Intrinsics(HUGE_SHAPE[1], HUGE_SHAPE[0], 1.0, 1.0, 0, 0)), ValueError,
      "at most 268435456"),
     ("empty legacy RGBDImage", lambda: Frame.from_open3d(o3d.geometry.RGBDImage()), ValueError, "the RGBDImage is empty"),
+    ("empty tensor RGBDImage", lambda: Frame.from_open3d(o3d.t.geometry.RGBDImage()), ValueError, "the RGBDImage is empty"),
     ("from_open3d of a non-image", lambda: Frame.from_open3d(np.zeros(3)), TypeError, "expected an open3d RGBDImage"),
 ]
 
