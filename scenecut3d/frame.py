@@ -362,6 +362,8 @@ class Frame:
         intrinsics scaled so that reduced pixel (u, v) is full pixel (factor·u, factor·v)."""
         import cv2
 
+        if isinstance(factor, (bool, np.bool_)) or not isinstance(factor, (int, np.integer)) or factor < 1:
+            raise ValueError(f"factor must be a positive integer, got {factor!r}")
         if factor == 1:
             return self
         h, w = self.shape
@@ -376,6 +378,10 @@ class Frame:
         """The valid points (optionally only where ``mask``) as an ``open3d.geometry.PointCloud``, in row-major pixel order."""
         import open3d as o3d
 
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != bool or mask.shape != self.shape:
+                raise ValueError(f"mask must be a bool array of shape {self.shape}, got {mask.dtype} {mask.shape}")
         keep = self.valid if mask is None else (self.valid & mask)
         cloud = o3d.geometry.PointCloud()
         cloud.points = o3d.utility.Vector3dVector(self.xyz[keep].astype(np.float64))

@@ -341,7 +341,7 @@ def region_moments(xyz, normals, colors, labels, n_regions: int) -> RegionMoment
     labels : (H, W) integer array
         Region of every pixel in ``[0, n_regions)``; ``-1`` ignores the pixel.
     n_regions : int
-        R >= 0.
+        R, from 0 to max(H·W, 2**20) (regions beyond the pixel count are empty).
 
     Returns
     -------
@@ -350,7 +350,8 @@ def region_moments(xyz, normals, colors, labels, n_regions: int) -> RegionMoment
     Raises
     ------
     ValueError
-        On mismatched shapes, a negative ``n_regions`` or a label outside ``{-1} ∪ [0, n_regions)``.
+        On mismatched shapes, more than 2**28 pixels, ``n_regions`` out of range or a label outside
+        ``{-1} ∪ [0, n_regions)``.
     TypeError
         On non-floating xyz/normals/colors or non-integer labels.
 
