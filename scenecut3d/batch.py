@@ -241,8 +241,9 @@ def _failed(name: str, folder: Path, message: str, start: float) -> FrameResult:
     return FrameResult(name, "failed", message, time.perf_counter() - start)
 
 
-def _positive_int(name: str, value, allow_none: bool = True) -> None:
-    if value is None and allow_none:
+def _positive_int(name: str, value) -> None:
+    """``ValueError`` unless ``value`` is None or a positive integer."""
+    if value is None:
         return
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -277,8 +278,9 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     workers : int, optional
         ``local``: frames segmented at once, 1 in this process, more in a pool of spawned worker
         processes (never more than the frames to segment); default :func:`default_workers` (one
-        per available core), at most one per 16 frames to segment. ``dask`` without ``client`` or ``scheduler``: the worker processes of
-        the ``LocalCluster`` started for the run (one thread each; same default).
+        per available core), at most one per 16 frames to segment. ``dask`` without ``client`` or
+        ``scheduler``: the worker processes of the ``LocalCluster`` started for the run (one
+        thread each; default :func:`default_workers`).
     engine : {"local", "dask"}, optional
         Default ``"dask"`` when ``client`` or ``scheduler`` is given, else ``"local"``.
     scheduler : str, optional
@@ -304,19 +306,22 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     Raises
     ------
     ValueError
-        For a dataset that cannot be read, an output path that is a file, or bad options.
+        For a dataset that cannot be read, an output path that is a file, bad options, or a
+        ``config`` whose pipeline cannot be built (a missing boundary model file).
     ImportError
         For ``engine="dask"`` without ``dask.distributed`` installed.
     OSError
-        When ``batch_summary.json`` cannot be written (the frames' outputs are complete; no
-        partial summary is left).
+        When the Dask scheduler cannot be reached, or ``batch_summary.json`` cannot be written
+        (the frames' outputs are complete; the previous summary, if any, stays).
+    ChildProcessError
+        When the processes of the local pool die on start-up.
 
     Notes
     -----
-    Every frame is segmented exactly once per run and its files appear all at once: a frame whose
-    worker dies is run again (Dask reschedules its task; the local pool restarts and runs the
-    frames that were in flight one at a time, so the frame that kills its process fails alone),
-    and a repeated attempt replaces the same files with identical ones.
+    Every frame ends with one output folder and one entry in the summary, its files appearing all
+    at once: a frame whose worker dies is run again (Dask reschedules its task; the local pool
+    restarts and runs the frames that were in flight one at a time, so the frame that kills its
+    process fails alone), and a repeated attempt replaces the same files with identical ones.
     """
     from tqdm import tqdm
 
