@@ -16,7 +16,7 @@ from datetime import timedelta
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -171,7 +171,8 @@ def test_segment_pointcloud_any_frame(args):
             assert (raw[np.isfinite(raw)] < 0).any()
         else:
             assert "no valid pixel" in str(e)
-            assert not (np.isfinite(metres) & (metres >= MIN_DEPTH_M)).any() or intrinsics.fx < 1
+            # Nothing in range, or every point overflows float32 (only possible with fx or fy < 1).
+            assert not (np.isfinite(metres) & (metres >= MIN_DEPTH_M)).any() or min(intrinsics.fx, intrinsics.fy) < 1
         return
     seg = scenecut3d.segment_pointcloud(frame)
     check_segmentation(seg, frame)
