@@ -171,8 +171,14 @@ def test_segment_pointcloud_any_frame(args):
             assert (raw[np.isfinite(raw)] < 0).any()
         else:
             assert "no valid pixel" in str(e)
-            # Nothing in range, or every point overflows float32 (only possible with fx or fy < 1).
-            assert not (np.isfinite(metres) & (metres >= MIN_DEPTH_M)).any() or min(intrinsics.fx, intrinsics.fy) < 1
+            # Nothing in range, or every point in range back-projects beyond float32.
+            v, u = np.mgrid[0 : depth.shape[0], 0 : depth.shape[1]]
+            with np.errstate(all="ignore"):
+                x = (u - intrinsics.cx) / intrinsics.fx * metres
+                y = (v - intrinsics.cy) / intrinsics.fy * metres
+            limit = 0.99 * np.finfo(np.float32).max
+            assert not (np.isfinite(metres) & (metres >= MIN_DEPTH_M) & (metres < limit)
+                        & (np.abs(x) < limit) & (np.abs(y) < limit)).any()
         return
     seg = scenecut3d.segment_pointcloud(frame)
     check_segmentation(seg, frame)
