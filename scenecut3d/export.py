@@ -144,6 +144,8 @@ def build_scene(segmentation):
 def _build_scene(segmentation, geometry: dict):
     import trimesh
 
+    if all(g is None for g in geometry.values()):
+        raise ValueError("cannot build a GLB scene: no segment has a valid point")
     scene = trimesh.Scene()
     h, w = segmentation.labels.shape
     scene.metadata.update({"width": w, "height": h, "intrinsics": segmentation.frame.intrinsics.to_dict(),

@@ -111,6 +111,14 @@ def segment_pointcloud(rgbd, intrinsic=None, config: SceneCutConfig | None = Non
     -------
     Segmentation
 
+    Raises
+    ------
+    TypeError, ValueError
+        For input that cannot be segmented, naming the problem (wrong dtype or shape, mismatched
+        sizes, no valid depth, bad intrinsics or depth scale); every case and its outcome is listed
+        in ``docs/robustness.md``. Degenerate but valid frames (one pixel, one row, no plane) give a
+        valid, possibly single-segment, segmentation.
+
     References
     ----------
     T. T. Pham, T.-T. Do, N. Sünderhauf, I. Reid, "SceneCut: Joint Geometric and Object

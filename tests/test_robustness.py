@@ -244,6 +244,13 @@ def test_outputs_of_degenerate_segmentations(name, tiny_segmentations, tmp_path)
     assert set(seg.plane_meshes()) == {s.id for s in seg.planes}
     seg.export(tmp_path / "out", format="ply")
     assert (tmp_path / "out" / "segments.json").is_file()
+    if name == "no point":
+        with pytest.raises(ValueError, match="no segment has a valid point"):
+            seg.export(tmp_path / "scene.glb")
+        assert not list(tmp_path.glob("*.glb*"))
+    else:
+        seg.export(tmp_path / "scene.glb")
+        assert (tmp_path / "scene.glb").stat().st_size > 0
 
 
 @pytest.mark.parametrize(
