@@ -42,7 +42,7 @@ import numpy as np  # noqa: E402
 SIZES = ((320, 240), (640, 480), (1280, 960))
 MEMORY_SIZES = ((640, 480), (1280, 960))
 # (full default, --quick) for the settings --quick shrinks.
-SETTINGS = {"frames": (8, 2), "repeats": (3, 1), "size_runs": (3, 1), "batch_frames": (32, 8), "batch_repeats": (3, 1)}
+SETTINGS = {"frames": (8, 2), "repeats": (3, 1), "size_runs": (3, 1)}
 # Distinct generated scenes in the batch dataset; the other frames are copies of them.
 BATCH_SCENES = 8
 
@@ -335,15 +335,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--memory", action=argparse.BooleanOptionalAction, default=True,
                    help="run the memory table (from the size table when it runs scenecut3d)")
     p.add_argument("--batch", action=argparse.BooleanOptionalAction, default=True, help="run the batch-engine table")
-    p.add_argument("--batch-frames", type=int, help="frames in the batch dataset [32]")
-    p.add_argument("--batch-repeats", type=int, help="runs per batch engine after a warm-up [3]")
+    p.add_argument("--batch-frames", type=int, help="frames in the batch dataset [4 x --frames: 32]")
+    p.add_argument("--batch-repeats", type=int, help="runs per batch engine after a warm-up [--repeats: 3]")
 
 
 def finish_arguments(args) -> None:
     for name, (full, quick) in SETTINGS.items():
         if getattr(args, name, None) is None:
             setattr(args, name, quick if args.quick else full)
-    for name in SETTINGS:
+    if getattr(args, "batch_frames", None) is None:
+        args.batch_frames = 4 * args.frames
+    if getattr(args, "batch_repeats", None) is None:
+        args.batch_repeats = args.repeats
+    for name in (*SETTINGS, "batch_frames", "batch_repeats"):
         setattr(args, name, max(1, getattr(args, name)))
 
 

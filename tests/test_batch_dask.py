@@ -75,8 +75,8 @@ def test_a_killed_worker_loses_no_frame_and_repeats_none(cluster, frames, local_
     killed = []
 
     def kill_a_busy_worker(result):
-        if not killed:
-            busy = [worker for worker, keys in client.processing().items() if keys]
+        busy = [worker for worker, keys in client.processing().items() if keys and worker in pids]
+        if not killed and busy:
             os.kill(pids[busy[0]], signal.SIGKILL)
             killed.append(busy[0])
 
