@@ -37,10 +37,16 @@ def _print_summary(seg, out_paths: dict) -> None:
 
 
 def _config(args):
-    """The SceneCutConfig of ``--boundary-model``, or None without it."""
+    """The SceneCutConfig of ``--boundary-model``, or None without it.
+
+    A model path is made absolute here, as the dataset's paths are, for workers that run elsewhere.
+    """
     from .config import SceneCutConfig
 
-    return None if args.boundary_model is None else SceneCutConfig(boundary_model=args.boundary_model)
+    model = args.boundary_model
+    if model is None:
+        return None
+    return SceneCutConfig(boundary_model=model if model == "geometric" else str(Path(model).absolute()))
 
 
 def _demo(args) -> int:

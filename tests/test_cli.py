@@ -338,3 +338,9 @@ def test_a_missing_boundary_model_is_named(cli, tmp_path, capsys, command):
     code, err = run_main([*argv, "--boundary-model", str(tmp_path / "nowhere.onnx")], capsys)
     assert code == 2 and err.count("\n") == 1 and "nowhere.onnx" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_geometric_boundary_model_is_the_default(cli, tmp_path, capsys):
+    assert main([*segment_args(cli, tmp_path / "o"), "--boundary-model", "geometric"]) == 0
+    np.testing.assert_array_equal(read_image(tmp_path / "o" / "labels.png"),
+                                  read_image(cli.root / "segmented" / "labels.png"))
