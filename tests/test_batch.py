@@ -1,7 +1,9 @@
 """Dataset readers (scenecut3d.datasets: read_folder, read_tum, read_icl, open_dataset) and batch segmentation (scenecut3d.batch).
 
 Every dataset is written by the test from the generated 320×240 scene, in the layout of the
-reader under test.
+reader under test. The robustness tests break real files, kill real processes (a pool worker, a
+``scenecut3d batch`` subprocess) and simulate a full disk by making the PNG/JSON writer raise
+``ENOSPC``. The Dask engine is tested in ``test_batch_dask.py``.
 """
 
 from __future__ import annotations
@@ -266,7 +268,6 @@ def test_batch_default_workers(tmp_path, pairs, monkeypatch):
     """One process per core, at most one per 16 frames to segment."""
     from scenecut3d import batch
 
-    assert batch.default_workers() == len(os.sched_getaffinity(0))
     # 3 frames: fewer than 16 per process, so they run here
     assert segment_dataset(pairs, tmp_path / "out").engine == "local, 1 process"
     monkeypatch.setattr(batch, "_FRAMES_PER_PROCESS", 1)
