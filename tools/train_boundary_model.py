@@ -14,8 +14,8 @@ Generate → train → export, from a fixed seed, on the CPU:
    ``scenecut3d`` metadata the detector reads (inputs, per-channel mean/std, stride).
 
     pip install -e '.[train]'
-    python tools/train_boundary_model.py                       # the committed model (about 1 h)
-    python tools/train_boundary_model.py --smoke --out /tmp/m.onnx   # a few seconds
+    python tools/train_boundary_model.py                       # the committed model (about 40 min on 2 cores)
+    python tools/train_boundary_model.py --smoke --out /tmp/m.onnx   # about 10 s
 """
 
 from __future__ import annotations
