@@ -83,9 +83,8 @@ def generate(folder: Path, seed0: int, count: int, workers: int) -> list[Path]:
 
 
 def load_sample(path: Path):
-    """(inputs (C, H, W) float32, target (H, W) bool, known (H, W) bool) of one stored frame, encoded as the detector encodes it."""
+    """(inputs (C, H, W) float32, instances (H, W) int32) of one stored frame, encoded as the detector encodes it."""
     from scenecut3d.boundary.onnx import encode_inputs
-    from scenecut3d.datasets.randomized import border_target
     from scenecut3d.frame import Frame, Intrinsics
 
     with np.load(path) as z:
@@ -94,7 +93,7 @@ def load_sample(path: Path):
         frame = Frame.from_arrays(z["color"], z["depth_mm"], intrinsics, depth_scale=1000.0)
         x = encode_inputs(frame, z["normals"].astype(np.float32), INPUTS)
         instances = z["instances"]
-    return x.astype(np.float32), border_target(instances), instances > 0
+    return x.astype(np.float32), instances
 
 
 # ------------------------------------------------------------------------------------------------
@@ -207,8 +206,8 @@ def validation_f(net, samples, mean, std, thresholds: int = 25) -> float:
     matched_p = total_p = matched_r = total_r = 0
     net.eval()
     with torch.no_grad():
-        for x, target, known, instances in samples:
-            h, w = target.shape
+        for x, instances in samples:
+            h, w = instances.shape
             ph, pw = -h % STRIDE, -w % STRIDE
             xin = np.pad((x - mean) / std, ((0, 0), (0, ph), (0, pw)), mode="reflect")
             p = torch.sigmoid(net(torch.from_numpy(xin[None].astype(np.float32))))[0, 0, :h, :w].numpy()
@@ -229,6 +228,8 @@ def train(train_paths, val_paths, *, steps: int, batch: int, crop: tuple[int, in
 
     import torch
 
+    from scenecut3d.datasets.randomized import border_target
+
     torch.manual_seed(SEED)
     rng = np.random.default_rng(SEED)
     start = time.time()
@@ -236,15 +237,11 @@ def train(train_paths, val_paths, *, steps: int, batch: int, crop: tuple[int, in
     mean_a, std_a = np.array(mean, np.float32)[:, None, None], np.array(std, np.float32)[:, None, None]
     frames = []
     for path in train_paths:
-        x, target, known = load_sample(path)
-        frames.append((((x - mean_a) / std_a).astype(np.float16), target, known))
+        x, instances = load_sample(path)
+        frames.append((((x - mean_a) / std_a).astype(np.float16), border_target(instances), instances > 0))
     mirror_shift = -2 * mean[NORMAL_X] / std[NORMAL_X]
     log(f"encoded {len(frames)} training frames ({time.time() - start:.0f} s)")
-    val = []
-    for path in val_paths:
-        x, target, known = load_sample(path)
-        with np.load(path) as z:
-            val.append((x, target, known, z["instances"]))
+    val = [load_sample(path) for path in val_paths]
     net = build_model(width, in_channels=len(mean))
     optimizer = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=lr, total_steps=steps, pct_start=0.05)
