@@ -9,7 +9,8 @@ For every detector and data set, through the whole pipeline (``SceneCut(SceneCut
 * *BDS SSC*: the mean swapped segmentation covering of the best horizontal cut of the UCM (one
   level for the whole set, among ``scenecut3d.baselines.BDS_LEVELS``: the "best dataset scale");
 * *SceneCut SSC*: the mean SSC of the pipeline's own tree cut;
-* *detector ms* and *pipeline ms*: medians, over the 640×480 real frames (after a warm-up), of
+* *detector ms* and *pipeline ms*: medians, over the 640×480 frames of the first set (after a
+  warm-up; the detectors take turns on every frame, so that a change of load hits them alike), of
   the boundary stage and of the whole ``SceneCut()(frame)`` call.
 
 Data sets: the real frames with development labels (``../shared/data/real/index.json`` entries
@@ -63,36 +64,47 @@ def detectors(model: Path) -> dict:
     }
 
 
-def measure(config, items, repeats: int) -> dict:
-    """Boundary ODS F, BDS SSC, SceneCut SSC, and median ms at 640×480 of one detector over ``items``."""
+def accuracy(config, items) -> dict:
+    """Boundary ODS F, BDS SSC (and its level) and SceneCut SSC of one detector over ``items``."""
     from scenecut3d import SceneCut
     from scenecut3d.baselines import BDS_LEVELS, best_level, horizontal_cut_scores
     from scenecut3d.evaluation import boundary_pr_curve, evaluate
 
     cut = SceneCut(config)
-    counts = None
-    levels, ssc, boundary_ms, total_ms = [], [], [], []
+    counts = 0
+    levels, ssc = [], []
     for item in items:
         frame, gt = item.frame(), item.ground_truth()
         seg = cut(frame)
         k = seg.hierarchy.factor
         curve = boundary_pr_curve(seg.boundary.strength, np.ascontiguousarray(gt[::k, ::k]), thresholds=49)
-        frame_counts = np.stack([curve.n_pred_matched, curve.n_pred, curve.n_gt_matched, curve.n_gt])
-        counts = frame_counts if counts is None else counts + frame_counts
+        counts = counts + np.stack([curve.n_pred_matched, curve.n_pred, curve.n_gt_matched, curve.n_gt])
         levels.append(horizontal_cut_scores(seg, gt, BDS_LEVELS))
         ssc.append(evaluate(seg.labels, gt)["ssc"])
-        if frame.shape == (480, 640):
-            for _ in range(repeats):
-                start = time.perf_counter()
-                timed = cut(frame)
-                total_ms.append(1000 * (time.perf_counter() - start))
-                boundary_ms.append(1000 * timed.timings["boundary"])
     precision = counts[0] / np.maximum(counts[1], 1)
     recall = counts[2] / np.maximum(counts[3], 1)
     f = 2 * precision * recall / np.maximum(precision + recall, 1e-12)
     level, curve = best_level(levels, BDS_LEVELS)
-    return {"f": float(f.max()), "bds_ssc": max(curve), "bds_level": level, "ssc": float(np.mean(ssc)),
-            "boundary_ms": bc.median(boundary_ms), "total_ms": bc.median(total_ms)}
+    return {"f": float(f.max()), "bds_ssc": max(curve), "bds_level": level, "ssc": float(np.mean(ssc))}
+
+
+def timings(configs: dict, frames, repeats: int) -> dict:
+    """Name → (median boundary-stage ms, median pipeline ms), the detectors interleaved on every frame and run."""
+    from scenecut3d import SceneCut
+
+    cuts = {name: SceneCut(config) for name, config in configs.items()}
+    for cut in cuts.values():  # warm-up
+        cut(frames[0])
+    boundary_ms = {name: [] for name in cuts}
+    total_ms = {name: [] for name in cuts}
+    for frame in frames:
+        for _ in range(repeats):
+            for name, cut in cuts.items():
+                start = time.perf_counter()
+                seg = cut(frame)
+                total_ms[name].append(1000 * (time.perf_counter() - start))
+                boundary_ms[name].append(1000 * seg.timings["boundary"])
+    return {name: (bc.median(boundary_ms[name]), bc.median(total_ms[name])) for name in cuts}
 
 
 def main(argv=None):
@@ -100,7 +112,7 @@ def main(argv=None):
     parser.add_argument("--model", type=Path, default=DEFAULT_MODEL)
     parser.add_argument("--real-index", type=Path, default=bc.DEFAULT_REAL_INDEX)
     parser.add_argument("--generated", type=int, default=20, help="held-out generated frames")
-    parser.add_argument("--repeats", type=int, default=3, help="timed runs per 640×480 real frame")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs per 640×480 frame")
     args = parser.parse_args(argv)
     from scenecut3d.datasets import read_index
 
@@ -110,25 +122,28 @@ def main(argv=None):
     else:
         print(f"{args.real_index} not found: real frames skipped")
     sets["generated (held out)"] = [_Generated(TEST_SEED0 + i) for i in range(args.generated)]
+    configs = detectors(args.model)
     results = {}
-    for name, config in detectors(args.model).items():
+    for name, config in configs.items():
         for set_name, items in sets.items():
-            results[name, set_name] = measure(config, items, args.repeats if set_name.startswith("real") else 0)
+            results[name, set_name] = accuracy(config, items)
             print(f"{name} / {set_name}: {results[name, set_name]}", flush=True)
+    timing_set = next(iter(sets))
+    frames = [f for f in (item.frame() for item in sets[timing_set]) if f.shape == (480, 640)]
+    ms = timings(configs, frames, args.repeats) if frames else {name: (float("nan"),) * 2 for name in configs}
     header = ["detector"] + [f"{s} {m}" for s in sets for m in ("boundary F", "BDS SSC", "SceneCut SSC")]
     header += ["detector ms", "pipeline ms"]
-    timing_set = next(iter(sets))
     print("\n| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
-    for name in detectors(args.model):
+    for name in configs:
         row = [name]
         for set_name in sets:
             r = results[name, set_name]
             row += [f"{r['f']:.3f}", f"{r['bds_ssc']:.3f} (@{r['bds_level']:.2f})", f"{r['ssc']:.3f}"]
-        r = results[name, timing_set]
-        row += [f"{r['boundary_ms']:.1f}", f"{r['total_ms']:.0f}"]
+        row += [f"{ms[name][0]:.1f}", f"{ms[name][1]:.0f}"]
         print("| " + " | ".join(row) + " |")
-    print(f"\nms: medians over the 640×480 frames of '{timing_set}' ({args.repeats} runs each); "
+    print(f"\nms: medians over the {len(frames)} 640×480 frames of '{timing_set}' ({args.repeats} runs each, "
+          "the detectors interleaved); "
           f"BDS SSC: the best single UCM level for the set (in parentheses).")
 
 
