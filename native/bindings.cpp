@@ -305,6 +305,19 @@ py::tuple organized_connected_components(const py::object& xyz_obj, const py::ob
   return py::make_tuple(labels, plane_array(planes));
 }
 
+// Refuse clouds the adjacency octree cannot voxelise instead of letting PCL abort on an assertion:
+// beyond 2**23 voxels from the origin one float32 ulp exceeds a voxel and the octree's depth
+// overflows its maximum (this also bounds the extent along an axis to 2**24 voxels).
+void check_voxel_reach(const float bounds[6], double voxel_resolution, const std::string& space) {
+  for (int k = 0; k < 3; ++k) {
+    const double reach = std::max(std::fabs(static_cast<double>(bounds[k])), std::fabs(static_cast<double>(bounds[3 + k])));
+    if (!(reach / voxel_resolution <= double(1 << 23)))
+      throw std::invalid_argument("the cloud reaches " + std::to_string(reach) + " from the origin along an axis" + space +
+                                  ": more than 2**23 voxels of " + std::to_string(voxel_resolution) +
+                                  "; increase voxel_resolution");
+  }
+}
+
 py::tuple lccp_segmentation(const py::object& xyz_obj, const py::object& rgb_obj, double voxel_resolution,
                             double seed_resolution, double color_importance, double spatial_importance,
                             double normal_importance, bool use_single_camera_transform, bool use_supervoxel_refinement,
@@ -345,24 +358,19 @@ py::tuple lccp_segmentation(const py::object& xyz_obj, const py::object& rgb_obj
   {
     py::gil_scoped_release release;
     auto cloud = scenecut::make_rgb_cloud(pxyz, prgb, size.height, size.width);
-    // Refuse clouds the adjacency octree cannot voxelise sensibly instead of letting PCL fail inside:
-    // points at z <= 0 under the camera transform (x/z, y/z, log z), or more than 2**24 voxels
-    // along an axis of the space the octree works in.
+    // Points at z <= 0 have no camera transform (x/z, y/z, log z); see check_voxel_reach for the rest.
     float bounds[6];
     if (scenecut::finite_points(*cloud, false, bounds) > 0) {
       if (use_single_camera_transform && bounds[2] <= 0)
         throw std::invalid_argument(
             "use_single_camera_transform needs every valid point in front of the camera (z > 0), got z = " +
             std::to_string(bounds[2]));
-      if (use_single_camera_transform) scenecut::finite_points(*cloud, true, bounds);
-      for (int k = 0; k < 3; ++k) {
-        const double extent = static_cast<double>(bounds[3 + k]) - bounds[k];
-        if (!(extent / voxel_resolution <= double(1 << 24)))
-          throw std::invalid_argument("the cloud spans " + std::to_string(extent) +
-                                      (use_single_camera_transform ? "" : " m") + " along an axis" +
-                                      (use_single_camera_transform ? " (x/z, y/z or log z)" : "") +
-                                      ": more than 2**24 voxels of " + std::to_string(voxel_resolution) +
-                                      "; increase voxel_resolution");
+      // PCL's adjacency octree grows its box to hold the raw points even when it voxelises the
+      // transformed ones, so both must fit.
+      check_voxel_reach(bounds, voxel_resolution, " (m)");
+      if (use_single_camera_transform) {
+        scenecut::finite_points(*cloud, true, bounds);
+        check_voxel_reach(bounds, voxel_resolution, " (x/z, y/z or log z)");
       }
     }
     scenecut::lccp_segmentation(cloud, params, pseg, psv);

@@ -49,11 +49,15 @@ std::vector<pcl::PointIndices> organized_planes(const XYZCloud::ConstPtr& cloud,
   mps.setMaximumCurvature(params.max_curvature);
   mps.setInputNormals(normals);
   mps.setInputCloud(cloud);
-  std::vector<pcl::PlanarRegion<pcl::PointXYZ>, Eigen::aligned_allocator<pcl::PlanarRegion<pcl::PointXYZ>>> regions;
+  // segmentAndRefine's inliers without its region contours: PCL traces those with a loop that never
+  // ends (memory grows until std::bad_alloc) when refinement leaves a plane's pixels disconnected.
   std::vector<pcl::ModelCoefficients> coefficients;
-  std::vector<pcl::PointIndices> inliers, label_indices, boundaries;
+  std::vector<pcl::PointIndices> inliers, label_indices;
+  std::vector<Eigen::Vector4f, Eigen::aligned_allocator<Eigen::Vector4f>> centroids;
+  std::vector<Eigen::Matrix3f, Eigen::aligned_allocator<Eigen::Matrix3f>> covariances;
   pcl::PointCloud<pcl::Label>::Ptr plane_labels(new pcl::PointCloud<pcl::Label>);
-  mps.segmentAndRefine(regions, coefficients, inliers, plane_labels, label_indices, boundaries);
+  mps.segment(coefficients, inliers, centroids, covariances, *plane_labels, label_indices);
+  mps.refine(coefficients, inliers, plane_labels, label_indices);
   return inliers;
 }
 

@@ -23,11 +23,12 @@ using NormalCloud = pcl::PointCloud<pcl::Normal>;
 
 // ---- input conversion (cloud_io, in normals.cpp) ------------------------------------------------
 // Copy an H×W×3 float32 buffer into an organized cloud. A point with any non-finite coordinate
-// becomes (NaN, NaN, NaN): PCL tests validity on different coordinates in different places.
+// becomes (NaN, NaN, NaN): PCL tests validity on different coordinates in different places. So does
+// one with a coordinate beyond 10⁶ m, where PCL's plane and cluster code overflows.
 XYZCloud::Ptr make_xyz_cloud(const float* xyz, int height, int width);
 // The same with colour (rgb: H×W×3 uint8).
 RGBCloud::Ptr make_rgb_cloud(const float* xyz, const std::uint8_t* rgb, int height, int width);
-// H×W×3 float32 normals (curvature set to 0: no consumer here reads it).
+// H×W×3 float32 normals, normalised; zero or non-finite ones NaN (curvature set to 0: no consumer here reads it).
 NormalCloud::Ptr make_normal_cloud(const float* normals, int height, int width);
 
 // ---- 1. integral-image normals (normals.cpp) -----------------------------------------------------

@@ -368,7 +368,7 @@ def test_lccp_degenerate_clouds():
         ({"min_segment_size": -1}, ValueError),
         ({"voxel_resolution": 1e-7, "seed_resolution": 1e-7}, ValueError),  # PCL's octree asserts near float epsilon
         ({"use_single_camera_transform": False, "voxel_resolution": 2e-6, "seed_resolution": 2e-6, "case": "wide"},
-         ValueError),  # 10 km / 2 µm: more than 2**24 voxels along x
+         ValueError),  # 10 km / 2 µm: more than 2**23 voxels from the origin along x
         ({"voxel_resolution": 2e-6, "seed_resolution": 2e-6, "case": "wide"}, ValueError),  # the same in x/z
         ({"case": "far"}, ValueError),  # a point 1000 km away: too many voxels
         ({"case": "behind"}, ValueError),  # camera transform with z <= 0

@@ -322,7 +322,7 @@ def test_native_lccp(xyz, voxel, camera_transform):
         segments, supervoxels = _native.lccp_segmentation(xyz, rgb, voxel, 4 * voxel,
                                                           use_single_camera_transform=camera_transform)
     except ValueError as e:  # the refusals the binding documents
-        assert "z > 0" in str(e) or "2**24 voxels" in str(e)
+        assert "z > 0" in str(e) or "2**23 voxels" in str(e)
         return
     invalid = ~np.isfinite(xyz).all(axis=2)
     for out in (segments, supervoxels):

@@ -333,7 +333,10 @@ NATIVE_REFUSED = [
     ("lccp: point behind the camera", lambda: _native.lccp_segmentation(-XYZ, RGB), r"in front of the camera \(z > 0\)"),
     ("lccp: too many voxels", lambda: _native.lccp_segmentation(np.where(np.arange(7)[None, :, None] > 3, XYZ * 1e30, XYZ)
                                                                 .astype(np.float32), RGB, use_single_camera_transform=False),
-     "more than 2\\*\\*24 voxels"),
+     "more than 2\\*\\*23 voxels"),
+    # a raw point far out aborted PCL's octree even under the camera transform, where it voxelises x/z, y/z, log z
+    ("lccp: one far point", lambda: _native.lccp_segmentation(np.where(np.arange(7)[None, :, None] == 3, np.float32(3.4e38), XYZ)
+                                                              .astype(np.float32), RGB), "more than 2\\*\\*23 voxels"),
 ]
 
 
