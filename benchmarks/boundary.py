@@ -9,6 +9,8 @@ For every detector and data set, through the whole pipeline (``SceneCut(SceneCut
 * *BDS SSC*: the mean swapped segmentation covering of the best horizontal cut of the UCM (one
   level for the whole set, among ``scenecut3d.baselines.BDS_LEVELS``: the "best dataset scale");
 * *SceneCut SSC*: the mean SSC of the pipeline's own tree cut;
+* *planes*: the share of ground-truth plane pixels the pipeline labels as a plane, over the set
+  (how well Eq. 2 tells surfaces from objects with this detector's calibration);
 * *detector ms* and *pipeline ms*: medians, over the 640×480 frames of the first set (after a
   warm-up; the detectors take turns on every frame, so that a change of load hits them alike), of
   the boundary stage and of the whole ``SceneCut()(frame)`` call.
@@ -52,6 +54,9 @@ class _Generated:
     def ground_truth(self):
         return self._scene.instances
 
+    def kinds(self):
+        return self._scene.kinds
+
 
 def detectors(model: Path) -> dict:
     """Row name → pipeline configuration."""
@@ -60,6 +65,8 @@ def detectors(model: Path) -> dict:
     return {
         "hand-crafted (geometric)": SceneCutConfig(boundary_model="geometric"),
         "learned (model alone)": SceneCutConfig(boundary_model=str(model), boundary_fusion_weight=0.0),
+        "learned, hand-crafted calibration (objectness 0.25)": SceneCutConfig(boundary_model=str(model), boundary_fusion_weight=0.0,
+                                                                              objectness_scale=0.25),
         "learned + depth/normal cues (w = 0.5)": SceneCutConfig(boundary_model=str(model), boundary_fusion_weight=0.5),
     }
 
@@ -73,9 +80,13 @@ def accuracy(config, items) -> dict:
     cut = SceneCut(config)
     counts = 0
     levels, ssc = [], []
+    plane_pixels = plane_hits = 0
     for item in items:
         frame, gt = item.frame(), item.ground_truth()
         seg = cut(frame)
+        true_planes = np.isin(gt, [i for i, kind in item.kinds().items() if kind == "plane"])
+        plane_pixels += int(true_planes.sum())
+        plane_hits += int(np.isin(seg.labels[true_planes], [s.id for s in seg.planes]).sum())
         k = seg.hierarchy.factor
         curve = boundary_pr_curve(seg.boundary.strength, np.ascontiguousarray(gt[::k, ::k]), thresholds=49)
         counts = counts + np.stack([curve.n_pred_matched, curve.n_pred, curve.n_gt_matched, curve.n_gt])
@@ -85,7 +96,8 @@ def accuracy(config, items) -> dict:
     recall = counts[2] / np.maximum(counts[3], 1)
     f = 2 * precision * recall / np.maximum(precision + recall, 1e-12)
     level, curve = best_level(levels, BDS_LEVELS)
-    return {"f": float(f.max()), "bds_ssc": max(curve), "bds_level": level, "ssc": float(np.mean(ssc))}
+    return {"f": float(f.max()), "bds_ssc": max(curve), "bds_level": level, "ssc": float(np.mean(ssc)),
+            "planes": plane_hits / max(plane_pixels, 1)}
 
 
 def timings(configs: dict, frames, repeats: int) -> dict:
@@ -131,7 +143,7 @@ def main(argv=None):
     timing_set = next(iter(sets))
     frames = [f for f in (item.frame() for item in sets[timing_set]) if f.shape == (480, 640)]
     ms = timings(configs, frames, args.repeats) if frames else {name: (float("nan"),) * 2 for name in configs}
-    header = ["detector"] + [f"{s} {m}" for s in sets for m in ("boundary F", "BDS SSC", "SceneCut SSC")]
+    header = ["detector"] + [f"{s} {m}" for s in sets for m in ("boundary F", "BDS SSC", "SceneCut SSC", "planes")]
     header += ["detector ms", "pipeline ms"]
     print("\n| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
@@ -139,7 +151,7 @@ def main(argv=None):
         row = [name]
         for set_name in sets:
             r = results[name, set_name]
-            row += [f"{r['f']:.3f}", f"{r['bds_ssc']:.3f} (@{r['bds_level']:.2f})", f"{r['ssc']:.3f}"]
+            row += [f"{r['f']:.3f}", f"{r['bds_ssc']:.3f} (@{r['bds_level']:.2f})", f"{r['ssc']:.3f}", f"{r['planes']:.2f}"]
         row += [f"{ms[name][0]:.1f}", f"{ms[name][1]:.0f}"]
         print("| " + " | ".join(row) + " |")
     print(f"\nms: medians over the {len(frames)} 640×480 frames of '{timing_set}' ({args.repeats} runs each, "

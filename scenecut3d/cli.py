@@ -113,8 +113,8 @@ def _add_camera(parser, required: bool) -> None:
 
 def _add_boundary_model(parser) -> None:
     parser.add_argument("--boundary-model", metavar="PATH",
-                        help="ONNX boundary model to use instead of the hand-crafted geometric detector "
-                             "('geometric' names that one)")
+                        help="ONNX boundary model to use instead of the shipped learned one "
+                             "('geometric' names the hand-crafted detector)")
 
 
 def _add_formats(parser) -> None:

@@ -73,14 +73,18 @@ class SceneCutConfig:
         A proposal is dropped as a duplicate of a kept candidate whose normal is within this
         angle (degrees) and which fits the proposal's own points to within σd of the proposal's
         own fit (RMS). Ours: 10.
-    objectness_scale : float
+    objectness_scale : float, optional
         f(R) of Eq. 7 is multiplied by this, which sets the balance of Eq. 2 between objects and
-        planes: a region is a plane when its mean −log g is below −log(scale · f). With the
-        self-calibrated σ's above, a well-fitted plane costs about 1.5 per pixel, so 0.25
-        (−log 0.25 = 1.39) lets planes win where they fit. The authors' released code uses 0.5 (its
-        objectness peaks at 0.5); the paper 1. Measured on generated scenes and the development
-        frames (benchmarks/pipeline.py): 1 → 0.25 raises the share of ground-truth plane pixels
-        labelled "plane" from 0.68 to 0.84 (synthetic) and 0.31 to 0.55 (real) at equal SSC.
+        planes: a region is a plane when its mean −log g is below −log(scale · f). It depends on
+        the boundary detector, since f grows with the contrast ``|b_ex − b_in|`` of the UCM levels
+        the detector's map produces. None (default): the detector's own calibration, its
+        ``objectness_scale`` attribute (an ONNX model's metadata), else
+        ``energies.DEFAULT_OBJECTNESS_SCALE`` = 0.25. That 0.25 is for the hand-crafted detector:
+        with the self-calibrated σ's above, a well-fitted plane costs about 1.5 per pixel, so
+        −log 0.25 = 1.39 lets planes win where they fit; 1 → 0.25 raised the share of
+        ground-truth plane pixels labelled "plane" from 0.68 to 0.84 (synthetic) and 0.31 to 0.55
+        (real) at equal SSC. The shipped learned model's crisper map needs 0.02 (see the README).
+        The authors' released code uses 0.5 (its objectness peaks at 0.5); the paper 1.
     min_object_pixels, max_object_pixels : int
         Regions with fewer or more pixels than these (at 640×480; scaled with the frame's size
         like ``min_plane_inliers``) get the objectness ``min_objectness``: the authors' released
@@ -100,14 +104,18 @@ class SceneCutConfig:
         PCL integral-image normal estimation parameters (pixels of the working resolution;
         relative depth change).
     boundary_model : str, optional
-        The boundary detector: None for the project's default, ``"geometric"`` for the
-        hand-crafted :class:`~scenecut3d.boundary.GeometricBoundaryDetector`, or the path of an
-        ONNX model run by :class:`~scenecut3d.boundary.OnnxBoundaryDetector` (its preprocessing read
-        from the model's metadata, see ``docs/boundary_models.md``).
-    boundary_fusion_weight : float
+        The boundary detector: None for the project's default, its own learned RGB-D model
+        (``scenecut3d/boundary/models/boundary_rgbd.onnx``, trained on generated scenes by
+        ``tools/train_boundary_model.py``; it beat the hand-crafted detector on the development
+        frames, see the README); ``"geometric"`` for the hand-crafted
+        :class:`~scenecut3d.boundary.GeometricBoundaryDetector`; or the path of an ONNX model run by
+        :class:`~scenecut3d.boundary.OnnxBoundaryDetector` (its preprocessing read from the model's
+        metadata, see ``docs/boundary_models.md``).
+    boundary_fusion_weight : float, optional
         Weight ``w`` in [0, 1] of the geometric cues (depth jumps, depth holes, normal bends) fused
-        into a learned boundary map: ``p = 1 - (1 - p_learned)(1 - w p_geometric)``. 0 uses the
-        model's map alone.
+        into a learned boundary map: ``p = 1 - (1 - p_learned)(1 - w p_geometric)``; 0 uses the
+        model's map alone. None: the model's metadata says (0 for the shipped model, which sees
+        depth and scored best alone), else 0.5.
     """
 
     sigma_d: float = 0.02
@@ -127,7 +135,7 @@ class SceneCutConfig:
     pcl_plane_curvature: float = 0.01
     max_plane_candidates: int = 64
     duplicate_plane_angle: float = 10.0
-    objectness_scale: float = 0.25
+    objectness_scale: float | None = None
     min_object_pixels: int = 1000
     max_object_pixels: int = 150_000
     min_objectness: float = 1e-3
@@ -136,7 +144,7 @@ class SceneCutConfig:
     normal_smoothing_size: float = 10.0
     max_depth_change_factor: float = 0.02
     boundary_model: str | None = None
-    boundary_fusion_weight: float = 0.5
+    boundary_fusion_weight: float | None = None
 
     def __post_init__(self):
         positive = ("objectness_scale", "pcl_plane_angle", "sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness",
@@ -147,7 +155,7 @@ class SceneCutConfig:
             object.__setattr__(self, "boundary_model", os.fspath(self.boundary_model))
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name == "boundary_model":
+            if field.name == "boundary_model" or (field.name in ("boundary_fusion_weight", "objectness_scale") and value is None):
                 continue
             if field.type in (bool, "bool"):
                 if not isinstance(value, bool):
@@ -169,7 +177,7 @@ class SceneCutConfig:
             raise ValueError("SceneCutConfig.min_plane_normal_agreement must lie in [0, 1]")
         if self.working_max_pixels < 64:
             raise ValueError("SceneCutConfig.working_max_pixels must be at least 64")
-        if not 0 <= self.boundary_fusion_weight <= 1:
+        if self.boundary_fusion_weight is not None and not 0 <= self.boundary_fusion_weight <= 1:
             raise ValueError("SceneCutConfig.boundary_fusion_weight must lie in [0, 1]")
         if self.boundary_quantization < 2:
             raise ValueError("SceneCutConfig.boundary_quantization must be at least 2")

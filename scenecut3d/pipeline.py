@@ -48,8 +48,12 @@ class SceneCut:
     def __init__(self, config: SceneCutConfig | None = None, boundary_detector: BoundaryDetector | None = None):
         if config is not None and not isinstance(config, SceneCutConfig):
             raise TypeError(f"config must be a SceneCutConfig, got {type(config).__name__}")
-        self.config = config or SceneCutConfig()
-        self.boundary_detector = boundary_detector or detector_from_config(self.config)
+        config = config or SceneCutConfig()
+        self.boundary_detector = boundary_detector or detector_from_config(config)
+        calibration = getattr(self.boundary_detector, "objectness_scale", None)
+        if config.objectness_scale is None and calibration is not None:
+            config = config.replace(objectness_scale=calibration)  # the detector's calibration of Eq. 7
+        self.config = config
 
     def __call__(self, data, intrinsic=None, depth_scale: float | None = None) -> Segmentation:
         """Segment a frame: an Open3D ``RGBDImage``, a ``(color, depth)`` pair or a :class:`Frame`."""

@@ -27,7 +27,7 @@ def sobel(tmp_path_factory):
 
 
 def test_sobel_model_output_matches_the_frame_and_finds_borders(sobel, small_frame, small_normals, small_scene):
-    bmap = OnnxBoundaryDetector(sobel)(small_frame, small_normals)
+    bmap = OnnxBoundaryDetector(sobel, fusion_weight=0)(small_frame, small_normals)
     assert bmap.shape == small_frame.shape
     assert bmap.strength.dtype == np.float32 and 0 <= bmap.strength.min() and bmap.strength.max() <= 1
     assert 0 <= bmap.orientation.min() and bmap.orientation.max() < np.pi
@@ -145,7 +145,8 @@ def test_tiling_matches_the_whole_frame(sobel, small_frame, small_normals):
 def test_oriented_output(tmp_path, small_frame, small_normals):
     model = models.oriented_model(tmp_path / "oriented.onnx")
     # channel 0 = red / 255; (cos 2θ, sin 2θ) = (green, blue) - 128, so θ is known per pixel
-    detector = OnnxBoundaryDetector(model, mean=(0, 128, 128), std=(255, 1, 1), orientation_output="orientation")
+    detector = OnnxBoundaryDetector(model, mean=(0, 128, 128), std=(255, 1, 1), orientation_output="orientation",
+                                    fusion_weight=0)
     p, theta = detector.predict(small_frame, small_normals)
     c = small_frame.color.astype(np.float64)
     np.testing.assert_allclose(theta, 0.5 * np.arctan2(c[..., 2] - 128, c[..., 1] - 128), atol=1e-5)
@@ -154,8 +155,9 @@ def test_oriented_output(tmp_path, small_frame, small_normals):
 
 
 def test_fusion_with_geometric_cues(sobel, small_frame, small_normals):
-    learned = OnnxBoundaryDetector(sobel)(small_frame, small_normals)
+    learned = OnnxBoundaryDetector(sobel, fusion_weight=0)(small_frame, small_normals)
     fused = OnnxBoundaryDetector(sobel, fusion_weight=0.7)(small_frame, small_normals)
+    assert OnnxBoundaryDetector(sobel).fusion_weight == 0.5  # no metadata: the default for colour models
     g = fused.cues["geometric"]
     np.testing.assert_allclose(fused.cues["learned"], learned.strength)
     np.testing.assert_allclose(fused.strength, 1 - (1 - learned.strength) * (1 - 0.7 * g), atol=1e-6)
@@ -185,10 +187,12 @@ def test_geometric_probability_ignores_colour_and_is_zero_without_cues(small_fra
 
 
 def test_metadata_sets_the_preprocessing_and_keywords_override_it(tmp_path, small_frame, small_normals):
-    meta = {"inputs": "rgb+depth", "mean": [0, 0, 0, 0], "std": [1, 255, 1, 1], "stride": 4, "logits": False}
+    meta = {"inputs": "rgb+depth", "mean": [0, 0, 0, 0], "std": [1, 255, 1, 1], "stride": 4, "logits": False,
+            "fusion_weight": 0.2}
     model = models.channel_model(tmp_path / "meta.onnx", 4, 1, metadata=meta)
     detector = OnnxBoundaryDetector(model)
-    assert (detector.inputs, detector.stride, detector.logits) == ("rgb+depth", 4, False)
+    assert (detector.inputs, detector.stride, detector.logits, detector.fusion_weight) == ("rgb+depth", 4, False, 0.2)
+    assert OnnxBoundaryDetector(model, fusion_weight=0.0).fusion_weight == 0.0
     p, _ = detector.predict(small_frame, small_normals)
     np.testing.assert_allclose(p, small_frame.color[..., 1] / 255.0, atol=1e-6)
     assert OnnxBoundaryDetector(model, stride=1).stride == 1
@@ -237,6 +241,10 @@ def test_missing_onnxruntime_says_what_to_install(monkeypatch, sobel):
 def test_config_selects_the_detector(sobel):
     detector = detector_from_config(SceneCutConfig(boundary_model=str(sobel), boundary_fusion_weight=0.25))
     assert isinstance(detector, OnnxBoundaryDetector) and detector.fusion_weight == 0.25
+    assert detector_from_config(SceneCutConfig(boundary_model=str(sobel))).fusion_weight == 0.5
+    default = detector_from_config(SceneCutConfig())
+    assert isinstance(default, OnnxBoundaryDetector) and default.path.name == "boundary_rgbd.onnx"
+    assert default.fusion_weight == 0.0  # the shipped model's metadata: it scored best alone
     assert isinstance(SceneCut(SceneCutConfig(boundary_model="geometric")).boundary_detector, GeometricBoundaryDetector)
     with pytest.raises(ValueError, match="does not exist"):
         SceneCut(SceneCutConfig(boundary_model="/nonexistent/model.onnx"))
@@ -265,3 +273,13 @@ def test_accuracy_benchmark_has_a_row_for_the_model_in_the_environment(tmp_path,
     frame = report["sets"][0]["frames"][0]
     assert frame["scenecut3d_model"]["ssc"] != frame["scenecut3d"]["ssc"]
     assert "scenecut3d_model" in proc.stdout
+
+
+def test_the_detector_calibrates_the_objectness_unless_the_config_does(tmp_path):
+    model = models.sobel_model(tmp_path / "cal.onnx", metadata={"objectness_scale": 0.05})
+    assert SceneCut(SceneCutConfig(boundary_model=str(model))).config.objectness_scale == 0.05
+    assert SceneCut(SceneCutConfig(boundary_model=str(model), objectness_scale=0.5)).config.objectness_scale == 0.5
+    assert SceneCut(SceneCutConfig(boundary_model="geometric")).config.objectness_scale is None  # the default 0.25
+    assert SceneCut().config.objectness_scale == 0.02  # the shipped model's metadata
+    with pytest.raises(ValueError, match="objectness_scale"):
+        OnnxBoundaryDetector(model, objectness_scale=0.0)

@@ -340,7 +340,11 @@ def test_a_missing_boundary_model_is_named(cli, tmp_path, capsys, command):
     assert not (tmp_path / "o").exists()
 
 
-def test_the_geometric_boundary_model_is_the_default(cli, tmp_path, capsys):
-    assert main([*segment_args(cli, tmp_path / "o"), "--boundary-model", "geometric"]) == 0
-    np.testing.assert_array_equal(read_image(tmp_path / "o" / "labels.png"),
+def test_the_shipped_model_is_the_default_and_geometric_is_a_choice(cli, tmp_path, capsys):
+    from scenecut3d.boundary import default_model_path
+
+    assert main([*segment_args(cli, tmp_path / "m"), "--boundary-model", str(default_model_path())]) == 0
+    np.testing.assert_array_equal(read_image(tmp_path / "m" / "labels.png"),
                                   read_image(cli.root / "segmented" / "labels.png"))
+    assert main([*segment_args(cli, tmp_path / "g"), "--boundary-model", "geometric"]) == 0
+    assert (read_image(tmp_path / "g" / "labels.png") != read_image(cli.root / "segmented" / "labels.png")).any()

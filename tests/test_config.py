@@ -15,12 +15,13 @@ BOOL_FIELDS = [name for name, f in FIELDS.items() if f.type in (bool, "bool")]
 INT_FIELDS = [name for name, f in FIELDS.items() if f.type in (int, "int")]
 FLOAT_FIELDS = [name for name, f in FIELDS.items() if f.type in (float, "float")]
 PATH_FIELDS = ["boundary_model"]
+OPTIONAL_FIELDS = ["boundary_fusion_weight", "objectness_scale"]  # None: the boundary detector's own choice
 POSITIVE = ["sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness", "pcl_plane_angle",
             "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle", "objectness_scale"]
 
 
 def test_every_field_has_a_known_type():
-    assert set(BOOL_FIELDS) | set(INT_FIELDS) | set(FLOAT_FIELDS) | set(PATH_FIELDS) == set(FIELDS)
+    assert set(BOOL_FIELDS) | set(INT_FIELDS) | set(FLOAT_FIELDS) | set(PATH_FIELDS) | set(OPTIONAL_FIELDS) == set(FIELDS)
     assert {"depth_noise", "pcl_plane_candidates"} <= set(BOOL_FIELDS)
     assert {"min_plane_inliers", "min_object_pixels", "max_object_pixels", "working_max_pixels"} <= set(INT_FIELDS)
 
@@ -70,6 +71,14 @@ def test_boundary_model_is_none_a_name_or_a_path(tmp_path):
 def test_fusion_weight_lies_in_the_unit_interval(weight):
     with pytest.raises(ValueError, match="boundary_fusion_weight"):
         SceneCutConfig(boundary_fusion_weight=weight)
+
+
+def test_fusion_weight_is_none_or_a_number():
+    assert SceneCutConfig().boundary_fusion_weight is None
+    assert SceneCutConfig(boundary_fusion_weight=1).boundary_fusion_weight == 1.0
+    for bad in ("0.5", True, float("nan")):
+        with pytest.raises(TypeError, match="boundary_fusion_weight"):
+            SceneCutConfig(boundary_fusion_weight=bad)
 
 
 @pytest.mark.parametrize("name", INT_FIELDS)

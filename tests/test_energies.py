@@ -10,7 +10,7 @@ import pytest
 
 from scenecut3d.boundary import GeometricBoundaryDetector
 from scenecut3d.config import SceneCutConfig
-from scenecut3d.energies import hsv_cone, objectness, plane_log_likelihood, propose_planes, score_nodes
+from scenecut3d.energies import DEFAULT_OBJECTNESS_SCALE, hsv_cone, objectness, plane_log_likelihood, propose_planes, score_nodes
 from scenecut3d.geometry import region_moments
 from scenecut3d.hierarchy import build_hierarchy
 
@@ -194,7 +194,7 @@ def test_size_limits_give_min_objectness(scores, hierarchy):
     config = SceneCutConfig()
     n_pixels = 320 * 240
     low, high = 1000 * n_pixels // (640 * 480), 150_000 * n_pixels // (640 * 480)  # scaled from 640×480
-    raw = config.objectness_scale * objectness(hierarchy.altitudes, hierarchy.parents, config.l_mid, config.sigma_l)
+    raw = DEFAULT_OBJECTNESS_SCALE * objectness(hierarchy.altitudes, hierarchy.parents, config.l_mid, config.sigma_l)
     small, large = scores.pixels < low, scores.pixels > high
     assert small.any() and large.any() and (~small & ~large).any()
     assert (scores.objectness[small | large] == config.min_objectness).all()
@@ -208,7 +208,7 @@ def test_size_limits_follow_the_config(small_frame, small_normals, hierarchy, sc
     raw = objectness(hierarchy.altitudes, hierarchy.parents)
     unlimited = score_nodes(small_frame, small_normals, hierarchy,
                             SceneCutConfig(min_object_pixels=0, max_object_pixels=10**9, pcl_plane_candidates=False))
-    np.testing.assert_array_equal(unlimited.objectness, SceneCutConfig().objectness_scale * raw)
+    np.testing.assert_array_equal(unlimited.objectness, DEFAULT_OBJECTNESS_SCALE * raw)
     # objectness_scale multiplies f(R) of Eq. 7 (1 is the paper's)
     paper = score_nodes(small_frame, small_normals, hierarchy, SceneCutConfig(
         min_object_pixels=0, max_object_pixels=10**9, pcl_plane_candidates=False, objectness_scale=1.0))

@@ -4,10 +4,13 @@ Every detector is a callable ``detector(frame, normals) -> BoundaryMap``; the hi
 only reads the :class:`BoundaryMap`, so a learned model plugs in without other changes.
 """
 
+from importlib import resources
+
 from ._base import BoundaryDetector, BoundaryMap
 from .geometric import GeometricBoundaryDetector
 
-__all__ = ["BoundaryDetector", "BoundaryMap", "GeometricBoundaryDetector", "OnnxBoundaryDetector", "detector_from_config"]
+__all__ = ["BoundaryDetector", "BoundaryMap", "GeometricBoundaryDetector", "OnnxBoundaryDetector", "detector_from_config",
+           "default_model_path"]
 
 
 def __getattr__(name):
@@ -19,11 +22,17 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+def default_model_path():
+    """The project's own learned RGB-D boundary model, the default detector (``models/boundary_rgbd.onnx``)."""
+    return resources.files(__package__).joinpath("models", "boundary_rgbd.onnx")
+
+
 def detector_from_config(config) -> BoundaryDetector:
-    """The detector ``config.boundary_model`` names: None → the default, ``"geometric"``, or an ONNX path."""
+    """The detector ``config.boundary_model`` names: None → the shipped learned model, ``"geometric"``, or an ONNX path."""
     name = config.boundary_model
-    if name is None or name == "geometric":
+    if name == "geometric":
         return GeometricBoundaryDetector()
     from .onnx import OnnxBoundaryDetector
 
-    return OnnxBoundaryDetector(name, fusion_weight=config.boundary_fusion_weight)
+    path = default_model_path() if name is None else name
+    return OnnxBoundaryDetector(path, fusion_weight=config.boundary_fusion_weight)

@@ -31,7 +31,9 @@ __all__ = ["OnnxBoundaryDetector", "encode_inputs", "CHANNEL_GROUPS", "METADATA_
 
 METADATA_KEY = "scenecut3d"
 CHANNEL_GROUPS = {"rgb": 3, "depth": 1, "disparity": 1, "valid": 1, "normals": 3, "hha": 3}
-_SETTINGS = ("inputs", "mean", "std", "bgr", "stride", "logits", "output", "output_channel", "orientation_output")
+_SETTINGS = ("inputs", "mean", "std", "bgr", "stride", "logits", "output", "output_channel", "orientation_output", "fusion_weight",
+             "objectness_scale")
+DEFAULT_FUSION_WEIGHT = 0.5
 
 
 def input_groups(inputs: str) -> tuple[str, ...]:
@@ -109,7 +111,8 @@ def _onnxruntime():
     try:
         import onnxruntime
     except ImportError as e:
-        raise ImportError("OnnxBoundaryDetector needs onnxruntime: pip install 'scenecut3d[onnx]'") from e
+        raise ImportError("OnnxBoundaryDetector (the default boundary detector) needs onnxruntime: "
+                          "pip install 'scenecut3d[onnx]' (or boundary_model='geometric')") from e
     return onnxruntime
 
 
@@ -150,10 +153,14 @@ class OnnxBoundaryDetector:
         Run the model on tiles of at most this many pixels square (a multiple of ``stride``),
         for large frames; each tile gives its central part, ``tile_overlap`` pixels from its edges.
     tile_overlap : int
-    fusion_weight : float
-        ``w`` in [0, 1]: ``p = 1 - (1 - p_model)(1 - w p_geometric)``, ``p_geometric`` the default
-        detector's probability from depth jumps, depth holes and normal bends alone
+    fusion_weight : float, optional
+        ``w`` in [0, 1]: ``p = 1 - (1 - p_model)(1 - w p_geometric)``, ``p_geometric`` the
+        probability from depth jumps, depth holes and normal bends alone
         (:meth:`GeometricBoundaryDetector.discontinuity_probability`). 0: the model's map alone.
+        Default: the model's metadata, else 0.5 (a colour-only model does not see depth).
+    objectness_scale : float, optional
+        The model's calibration of Eq. 7 (``SceneCutConfig.objectness_scale``), used when the
+        config leaves it None. Default: the model's metadata, else none (the pipeline's 0.25).
     providers : sequence of str, optional
         onnxruntime execution providers; default ``("CPUExecutionProvider",)``.
     threads : int, optional
@@ -167,7 +174,7 @@ class OnnxBoundaryDetector:
 
     def __init__(self, path, *, inputs=None, mean=None, std=None, bgr=None, stride=None, logits=None, output=None,
                  output_channel=None, orientation_output=None, tile_size=None, tile_overlap: int = 32,
-                 fusion_weight: float = 0.0, providers=None, threads=None):
+                 fusion_weight=None, objectness_scale=None, providers=None, threads=None):
         ort = _onnxruntime()
         if not isinstance(path, (str, os.PathLike)):
             raise TypeError(f"path must be a path to an .onnx file, got {type(path).__name__}")
@@ -185,7 +192,8 @@ class OnnxBoundaryDetector:
 
         settings = self._metadata()
         given = dict(inputs=inputs, mean=mean, std=std, bgr=bgr, stride=stride, logits=logits, output=output,
-                     output_channel=output_channel, orientation_output=orientation_output)
+                     output_channel=output_channel, orientation_output=orientation_output, fusion_weight=fusion_weight,
+                     objectness_scale=objectness_scale)
         settings.update({k: v for k, v in given.items() if v is not None})
         self.inputs = settings.get("inputs", "rgb")
         self.groups = input_groups(self.inputs)
@@ -222,9 +230,14 @@ class OnnxBoundaryDetector:
                 raise ValueError(f"tile_size {self.tile_size} must be a multiple of the stride {self.stride}")
             if not 0 <= self.tile_overlap < self.tile_size // 2:
                 raise ValueError(f"tile_overlap must lie in [0, tile_size / 2), got {tile_overlap}")
+        fusion_weight = settings.get("fusion_weight", DEFAULT_FUSION_WEIGHT)
         if isinstance(fusion_weight, bool) or not isinstance(fusion_weight, (int, float)) or not 0 <= fusion_weight <= 1:
             raise ValueError(f"fusion_weight must lie in [0, 1], got {fusion_weight!r}")
         self.fusion_weight = float(fusion_weight)
+        self.objectness_scale = settings.get("objectness_scale")
+        if self.objectness_scale is not None and (isinstance(self.objectness_scale, bool) or not isinstance(self.objectness_scale, (int, float))
+                                                  or not 0 < self.objectness_scale <= 1):
+            raise ValueError(f"objectness_scale must lie in (0, 1], got {self.objectness_scale!r}")
         self._geometric = None
         if self.fusion_weight > 0:
             from .geometric import GeometricBoundaryDetector
