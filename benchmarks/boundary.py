@@ -67,7 +67,7 @@ def detectors(model: Path) -> dict:
         "learned (model alone)": SceneCutConfig(boundary_model=str(model), boundary_fusion_weight=0.0),
         "learned, hand-crafted calibration (objectness 0.25)": SceneCutConfig(boundary_model=str(model), boundary_fusion_weight=0.0,
                                                                               objectness_scale=0.25),
-        "learned + depth/normal cues (w = 0.5)": SceneCutConfig(boundary_model=str(model), boundary_fusion_weight=0.5),
+        "learned + depth/normal cues (w = 0.5; the default)": SceneCutConfig(boundary_model=str(model), boundary_fusion_weight=0.5),
     }
 
 

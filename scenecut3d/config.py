@@ -114,8 +114,8 @@ class SceneCutConfig:
     boundary_fusion_weight : float, optional
         Weight ``w`` in [0, 1] of the geometric cues (depth jumps, depth holes, normal bends) fused
         into a learned boundary map: ``p = 1 - (1 - p_learned)(1 - w p_geometric)``; 0 uses the
-        model's map alone. None: the model's metadata says (0 for the shipped model, which sees
-        depth and scored best alone), else 0.5.
+        model's map alone. None: the model's metadata says (0.5 for the shipped model: fused, it
+        labels more surfaces as planes than alone, see the README), else 0.5.
     """
 
     sigma_d: float = 0.02

@@ -244,7 +244,7 @@ def test_config_selects_the_detector(sobel):
     assert detector_from_config(SceneCutConfig(boundary_model=str(sobel))).fusion_weight == 0.5
     default = detector_from_config(SceneCutConfig())
     assert isinstance(default, OnnxBoundaryDetector) and default.path.name == "boundary_rgbd.onnx"
-    assert default.fusion_weight == 0.0  # the shipped model's metadata: it scored best alone
+    assert default.fusion_weight == 0.5  # the shipped model's metadata
     assert isinstance(SceneCut(SceneCutConfig(boundary_model="geometric")).boundary_detector, GeometricBoundaryDetector)
     with pytest.raises(ValueError, match="does not exist"):
         SceneCut(SceneCutConfig(boundary_model="/nonexistent/model.onnx"))

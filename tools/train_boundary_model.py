@@ -283,9 +283,10 @@ def export(net, mean, std, out: Path, note: str) -> None:
                       dynamic_axes={"input": {2: "height", 3: "width"}, "boundary": {2: "height", 3: "width"}},
                       opset_version=17, dynamo=False)
     proto = onnx.load(tmp)
-    # fusion_weight 0: the model alone scored higher than fused with the geometric cues (benchmarks/boundary.py);
-    # objectness_scale 0.02: its crisp map's calibration of Eq. 7 (a sweep on generated scenes, see the README)
-    meta = {"inputs": INPUTS, "mean": mean, "std": std, "stride": STRIDE, "logits": False, "fusion_weight": 0.0,
+    # Measured after training (benchmarks/boundary.py, README): fused with the depth/normal cues at 0.5 it beats
+    # the hand-crafted detector on SSC and on the share of plane pixels labelled planes (alone: SSC only);
+    # objectness_scale 0.02 is its crisp map's calibration of Eq. 7 (a sweep on generated scenes).
+    meta = {"inputs": INPUTS, "mean": mean, "std": std, "stride": STRIDE, "logits": False, "fusion_weight": 0.5,
             "objectness_scale": 0.02}
     entry = proto.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, json.dumps(meta)
