@@ -22,23 +22,12 @@ from scipy.optimize import minimize
 
 from scenecut3d import SceneCutConfig
 from scenecut3d.boundary.geometric import CUE_NAMES, GEOMETRIC_CUE_NAMES, boundary_cues, cue_features
+from scenecut3d.datasets.randomized import border_target
 from scenecut3d.datasets.synthetic import generate_scene
 from scenecut3d.geometry import estimate_normals
 from scenecut3d.hierarchy import reduction_factor
 
 DEFAULT_OUT = Path(__file__).resolve().parents[1] / "scenecut3d" / "boundary" / "geometric_weights.json"
-
-
-def border_mask(instances: np.ndarray) -> np.ndarray:
-    """Pixels with a 4-neighbour of another ground-truth instance (both sides of every border), void excluded."""
-    mask = np.zeros(instances.shape, dtype=bool)
-    du = (instances[:, 1:] != instances[:, :-1]) & (instances[:, 1:] > 0) & (instances[:, :-1] > 0)
-    dv = (instances[1:, :] != instances[:-1, :]) & (instances[1:, :] > 0) & (instances[:-1, :] > 0)
-    mask[:, 1:] |= du
-    mask[:, :-1] |= du
-    mask[1:, :] |= dv
-    mask[:-1, :] |= dv
-    return mask
 
 
 def scene_samples(seed: int, rng: np.random.Generator, negatives_per_positive: int = 3):
@@ -52,7 +41,7 @@ def scene_samples(seed: int, rng: np.random.Generator, negatives_per_positive: i
                                   smoothing_size=config.normal_smoothing_size)
     features = cue_features(boundary_cues(work, normals)).reshape(-1, len(CUE_NAMES))
     instances = scene.instances[::factor, ::factor]
-    target = border_mask(instances).ravel()
+    target = border_target(instances).ravel()
     known = (instances > 0).ravel()
     positive = np.flatnonzero(target)
     negative = np.flatnonzero(~target & known)
