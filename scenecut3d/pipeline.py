@@ -34,7 +34,8 @@ class SceneCut:
     boundary_detector : callable, optional
         ``detector(frame, normals) -> BoundaryMap``; defaults to the detector that
         ``config.boundary_model`` names (:func:`scenecut3d.boundary.detector_from_config`), built
-        once here.
+        once here. A detector with an ``objectness_scale`` attribute calibrates Eq. 7 when
+        ``config.objectness_scale`` is None; ``self.config`` then holds the value used.
 
     Examples
     --------

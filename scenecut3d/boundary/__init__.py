@@ -8,18 +8,10 @@ from importlib import resources
 
 from ._base import BoundaryDetector, BoundaryMap
 from .geometric import GeometricBoundaryDetector
+from .onnx import OnnxBoundaryDetector
 
 __all__ = ["BoundaryDetector", "BoundaryMap", "GeometricBoundaryDetector", "OnnxBoundaryDetector", "detector_from_config",
            "default_model_path"]
-
-
-def __getattr__(name):
-    # onnxruntime is optional: the ONNX detector's module is imported only when asked for.
-    if name == "OnnxBoundaryDetector":
-        from .onnx import OnnxBoundaryDetector
-
-        return OnnxBoundaryDetector
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def default_model_path():
@@ -32,7 +24,5 @@ def detector_from_config(config) -> BoundaryDetector:
     name = config.boundary_model
     if name == "geometric":
         return GeometricBoundaryDetector()
-    from .onnx import OnnxBoundaryDetector
-
     path = default_model_path() if name is None else name
     return OnnxBoundaryDetector(path, fusion_weight=config.boundary_fusion_weight)
