@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Intrinsics", "Frame", "as_frame", "read_intrinsics", "read_image", "MIN_DEPTH_M", "MAX_PIXELS"]
+__all__ = ["Intrinsics", "Frame", "as_frame", "read_intrinsics", "read_json_object", "read_image", "MIN_DEPTH_M", "MAX_PIXELS"]
 
 #: Smallest valid depth (1 µm): nearer depth is invalid, like zero, so that no stage divides by ~0.
 MIN_DEPTH_M = 1e-6
@@ -93,6 +93,20 @@ class Intrinsics:
         return {"width": self.width, "height": self.height, "fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy}
 
 
+def read_json_object(path, what: str) -> dict:
+    """The JSON object in a file; ``ValueError`` naming ``what`` and the file if it is unreadable or not an object."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except OSError as e:
+        raise ValueError(f"cannot read {what} {os.fspath(path)!r}: {e.strerror or e}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{what} {os.fspath(path)!r} is not valid JSON: {e}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{what} {os.fspath(path)!r} must hold a JSON object")
+    return data
+
+
 def read_intrinsics(path_or_dict) -> Intrinsics:
     """Read intrinsics from a JSON file or a dict.
 
@@ -104,15 +118,7 @@ def read_intrinsics(path_or_dict) -> Intrinsics:
         data, source = path_or_dict, "intrinsics dict"
     else:
         source = os.fspath(path_or_dict)
-        try:
-            with open(source, encoding="utf-8") as f:
-                data = json.load(f)
-        except OSError as e:
-            raise ValueError(f"cannot read intrinsics file {source!r}: {e.strerror or e}") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise ValueError(f"intrinsics file {source!r} is not valid JSON: {e}") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{source}: expected a JSON object")
+        data = read_json_object(source, "intrinsics file")
     try:
         if "intrinsic_matrix" in data:
             try:

@@ -53,7 +53,6 @@ TUM's freiburg1 and freiburg2 images are distorted; no undistortion is done.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import re
 from dataclasses import dataclass
@@ -61,7 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..frame import Frame, Intrinsics, read_intrinsics
+from ..frame import Frame, Intrinsics, read_intrinsics, read_json_object
 from .folder import read_ground_truth, read_kinds
 
 __all__ = ["CAMERAS", "FrameRef", "Sequence", "open_dataset", "read_folder", "read_tum", "read_icl",
@@ -213,18 +212,6 @@ def _check_scale(scale, source: str) -> float:
     return value
 
 
-def _read_json(path: Path, what: str) -> dict:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ValueError(f"cannot read {what} {os.fspath(path)!r}: {e.strerror or e}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{what} {os.fspath(path)!r} is not valid JSON: {e}") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{what} {os.fspath(path)!r} must hold a JSON object")
-    return data
-
-
 def _intrinsics_in(data: dict, path: Path, what: str) -> Intrinsics:
     try:
         return read_intrinsics(data)
@@ -246,7 +233,7 @@ class _Camera:
         self.folder_intrinsics, self.folder_scale = None, None
         path = root / "intrinsics.json"
         if path.is_file() and (self.intrinsics is None or self.depth_scale is None):
-            data = _read_json(path, "intrinsics file")
+            data = read_json_object(path, "intrinsics file")
             if self.intrinsics is None:
                 self.folder_intrinsics = _intrinsics_in(data, path, "intrinsics file")
             if data.get("depth_scale") is not None:
@@ -338,7 +325,7 @@ def _folder_frames(root: Path, camera: _Camera) -> list[FrameRef]:
     out = []
     for stem, color, depth, gt in _scan(root):
         sidecar = root / f"{stem}.json"
-        meta = _read_json(sidecar, "sidecar") if sidecar.is_file() else {}
+        meta = read_json_object(sidecar, "sidecar") if sidecar.is_file() else {}
         intrinsics, scale = camera(meta, sidecar)
         if intrinsics is None:
             size = _image_size(color)
