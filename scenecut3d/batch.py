@@ -6,7 +6,9 @@
 :func:`scenecut3d.export.write_outputs` with ``segments.json`` last. A frame whose ``segments.json``
 exists is finished and skipped, so an interrupted batch resumes where it stopped. A frame that
 fails (unreadable file, bad depth, full disk, a worker process that dies on it) is recorded with
-its message and the batch goes on.
+its message and the batch goes on. SIGTERM or SIGINT stops the batch: its worker processes are
+ended, the summary of the frames that finished is written, and :class:`Terminated` or
+``KeyboardInterrupt`` is raised.
 
 Engines
 -------
@@ -38,6 +40,7 @@ import itertools
 import multiprocessing
 import os
 import re
+import signal
 import sys
 import threading
 import time
@@ -45,8 +48,8 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["FrameResult", "BatchSummary", "segment_frame", "segment_dataset", "default_workers", "SUMMARY_FILE",
-           "ENGINES", "DASK_INSTALL"]
+__all__ = ["FrameResult", "BatchSummary", "Terminated", "segment_frame", "segment_dataset", "default_workers",
+           "SUMMARY_FILE", "ENGINES", "DASK_INSTALL"]
 
 SUMMARY_FILE = "batch_summary.json"
 ENGINES = ("local", "dask")
@@ -67,6 +70,13 @@ _TEMPORARY_FILE = re.compile(r"\.(?:labels\.png|overlay\.png|segments\.json|scen
 _FRAMES_PER_PROCESS = 16
 
 _WORKER_DIED = "its worker process died while segmenting it (a crash, out of memory or killed)"
+
+
+class Terminated(SystemExit):
+    """SIGTERM during :func:`segment_dataset`, raised in its (main) thread; exit status 143 (128 + SIGTERM)."""
+
+    def __init__(self):
+        super().__init__(128 + signal.SIGTERM)
 
 
 @dataclass
@@ -111,6 +121,8 @@ class BatchSummary:
         Wall-clock seconds of the whole batch, starting workers included.
     engine : str
         Where the frames ran: ``"local, 4 processes"``, ``"dask tcp://10.0.0.5:8786, 32 workers"``.
+    interrupted : {None, "SIGTERM", "SIGINT"}
+        The signal that stopped the batch early; ``results`` then holds only the frames that finished.
     """
 
     dataset: str
@@ -118,6 +130,7 @@ class BatchSummary:
     results: list = field(default_factory=list)
     elapsed: float = 0.0
     engine: str = "local"
+    interrupted: str | None = None
 
     def _with(self, status: str) -> list:
         return [r for r in self.results if r.status == status]
@@ -147,11 +160,12 @@ class BatchSummary:
         return {"dataset": self.dataset, "output": os.fspath(self.output), "engine": self.engine,
                 "frames": len(self.results), "done": len(self.done), "skipped": len(self.skipped),
                 "failed": len(self.failed), "elapsed_s": self.elapsed, "frames_per_second": self.frames_per_second,
-                "results": [r.to_dict() for r in self.results]}
+                "interrupted": self.interrupted, "results": [r.to_dict() for r in self.results]}
 
     def report(self) -> str:
         """A few lines for people: counts, speed, engine, and every failed frame with its message."""
-        lines = [f"{len(self.results)} frames: {len(self.done)} segmented, {len(self.skipped)} already done, "
+        lines = [("" if self.interrupted is None else f"interrupted by {self.interrupted}: ")
+                 + f"{len(self.results)} frames: {len(self.done)} segmented, {len(self.skipped)} already done, "
                  f"{len(self.failed)} failed in {self.elapsed:.1f} s ({self.frames_per_second:.2f} frames/s; {self.engine})"]
         lines += [f"failed {r.id}: {r.message}" for r in self.failed]
         return "\n".join(lines)
@@ -162,6 +176,34 @@ def default_workers() -> int:
     if hasattr(os, "sched_getaffinity"):
         return len(os.sched_getaffinity(0))
     return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def _signals_raise():
+    """In the main thread: SIGTERM raises :class:`Terminated`, SIGINT ``KeyboardInterrupt``, once.
+
+    After the first of them both are ignored until the block ends, so that shutting down is not
+    cut short. A signal with a handler of the application's own (not Python's default) keeps it.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raising = {signal.SIGTERM: (signal.SIG_DFL, Terminated), signal.SIGINT: (signal.default_int_handler, KeyboardInterrupt)}
+    previous = {signum: signal.getsignal(signum) for signum in raising}
+    ours = [signum for signum, (default, _) in raising.items() if previous[signum] is default]
+
+    def handler(signum, frame):
+        for other in ours:
+            signal.signal(other, signal.SIG_IGN)
+        raise raising[signum][1]()
+
+    for signum in ours:
+        signal.signal(signum, handler)
+    try:
+        yield
+    finally:
+        for signum in ours:
+            signal.signal(signum, previous[signum])
 
 
 def _pipeline(config):
@@ -189,11 +231,14 @@ def _remove_temporary_files(folder: Path) -> None:
 def _message(error: Exception) -> str:
     if isinstance(error, (ValueError, TypeError)):
         return str(error)
+    if isinstance(error, OSError) and error.strerror:
+        # the export's errors name their file in strerror: "cannot write labels.png in OUT/f1: ..."
+        return error.strerror if error.filename is None else f"{error.strerror}: {os.fspath(error.filename)}"
     return f"{type(error).__name__}: {error}"
 
 
 def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool = False,
-                  overwrite: bool = False) -> FrameResult:
+                  overwrite: bool = False, strict: bool = False) -> FrameResult:
     """Segment one frame into ``out/<frame name>/``, never raising for a bad frame.
 
     Temporary files that a process killed while writing this frame left in its folder are removed
@@ -211,6 +256,9 @@ def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool =
         Also write per-segment PLYs / ``scene.glb`` (see :func:`scenecut3d.export.write_outputs`).
     overwrite : bool
         Segment even if ``segments.json`` exists.
+    strict : bool
+        Fail a frame whose depth is implausible (see :meth:`scenecut3d.Frame.from_arrays`) instead
+        of warning (:class:`scenecut3d.DepthScaleWarning`).
 
     Returns
     -------
@@ -225,11 +273,8 @@ def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool =
         return FrameResult(frame_ref.name, "skipped")
     try:
         _remove_temporary_files(folder)
-        seg = _pipeline(config)(frame_ref.frame())
+        seg = _pipeline(config)(frame_ref.frame(strict=strict))
         write_outputs(seg, folder, ply=ply, glb=glb)
-    except OSError as e:
-        message = f"cannot write {os.fspath(folder)}: {e.strerror or e}" if e.errno else _message(e)
-        return _failed(frame_ref.name, folder, message, start)
     except Exception as e:  # noqa: BLE001 - a failing frame must not stop the batch
         return _failed(frame_ref.name, folder, _message(e), start)
     return FrameResult(frame_ref.name, "done", None, time.perf_counter() - start, len(seg.planes), len(seg.objects))
@@ -261,7 +306,7 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
                     depth_scale: float | None = None, workers: int | None = None, engine: str | None = None,
                     scheduler: str | None = None, client=None, progress: bool | None = None, ply: bool = False,
                     glb: bool = False, overwrite: bool = False, max_frames: int | None = None,
-                    on_result=None) -> BatchSummary:
+                    on_result=None, strict: bool = False) -> BatchSummary:
     """Segment every frame of a dataset into ``out/<frame name>/``, locally or on a Dask cluster.
 
     Parameters
@@ -291,7 +336,7 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     progress : bool, optional
         Show a tqdm progress bar (frames/s), advanced as frames complete, on stderr; by default
         only when stderr is a terminal.
-    ply, glb, overwrite
+    ply, glb, overwrite, strict
         As :func:`segment_frame`; without ``overwrite``, finished frames are skipped.
     max_frames : int, optional
         Only the first ``max_frames`` frames.
@@ -315,6 +360,12 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
         (the frames' outputs are complete; the previous summary, if any, stays).
     ChildProcessError
         When the processes of the local pool die on start-up.
+    Terminated, KeyboardInterrupt
+        On SIGTERM / SIGINT (when called from the main thread, and the signal has Python's default
+        handling): the local pool's workers are terminated, or the Dask frames in flight cancelled
+        and a local cluster closed; once the frames have started, ``batch_summary.json`` of the
+        frames whose results arrived is written (``interrupted``: the signal's name) first. A
+        second signal meanwhile is ignored.
 
     Notes
     -----
@@ -359,59 +410,77 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     if progress is None:
         progress = sys.stderr.isatty()
 
-    results = {}
+    results, interrupted, description, started = {}, None, engine, False
     start = time.perf_counter()
-    with contextlib.ExitStack() as stack:
-        if engine == "dask":
-            client = _dask_client(stack, workers, scheduler, client)
-            client.submit(_check_pipeline, config, key=f"scenecut3d-config-{uuid.uuid4().hex}").result()
-        else:
-            _check_pipeline(config)
-        out.mkdir(parents=True, exist_ok=True)
-        _remove_temporary_files(out)  # a summary being written when an earlier run was killed
-        todo = [ref for ref in frames if overwrite or not (out / ref.name / "segments.json").is_file()]
-        names_todo = {ref.name for ref in todo}
-        skipped = [FrameResult(name, "skipped") for name in ids if name not in names_todo]
-        # The frames still to do are segmented even if a file appears meanwhile: a repeated attempt
-        # (after a worker died) then counts as done, not skipped.
-        task = functools.partial(segment_frame, out=out, config=config, ply=ply, glb=glb, overwrite=True)
-        with tqdm(total=len(frames), initial=len(skipped), unit="frame", desc="segmenting", disable=not progress,
-                  file=sys.stderr, dynamic_ncols=True) as bar:
-            def record(result):
-                results[result.id] = result
-                bar.update()
-                if on_result is not None:
-                    on_result(result)
+    with _signals_raise():  # until the summary is written
+        try:
+            with contextlib.ExitStack() as stack:
+                if engine == "dask":
+                    client = _dask_client(stack, workers, scheduler, client)
+                    client.submit(_check_pipeline, config, key=f"scenecut3d-config-{uuid.uuid4().hex}").result()
+                else:
+                    _check_pipeline(config)
+                out.mkdir(parents=True, exist_ok=True)
+                _remove_temporary_files(out)  # a summary being written when an earlier run was killed
+                todo = [ref for ref in frames if overwrite or not (out / ref.name / "segments.json").is_file()]
+                names_todo = {ref.name for ref in todo}
+                skipped = [FrameResult(name, "skipped") for name in ids if name not in names_todo]
+                # The frames still to do are segmented even if a file appears meanwhile: a repeated attempt
+                # (after a worker died) then counts as done, not skipped.
+                task = functools.partial(segment_frame, out=out, config=config, ply=ply, glb=glb, overwrite=True,
+                                         strict=strict)
+                with tqdm(total=len(frames), initial=len(skipped), unit="frame", desc="segmenting",
+                          disable=not progress, file=sys.stderr, dynamic_ncols=True) as bar:
+                    def record(result):
+                        results[result.id] = result
+                        bar.update()
+                        if on_result is not None:
+                            on_result(result)
 
-            for result in skipped:
-                results[result.id] = result
-                if on_result is not None:
-                    on_result(result)
-            if engine == "local":
-                description = _run_local(todo, task, config, workers, record)
-            else:
-                description = _run_dask(todo, task, client, record)
-    summary = BatchSummary(os.fspath(dataset.root), out, [results[i] for i in ids], time.perf_counter() - start,
-                           description)
-    try:
-        write_json(out / SUMMARY_FILE, summary.to_dict())
-    except OSError as e:
-        raise OSError(e.errno, f"{summary.report().splitlines()[0]}, but the summary {os.fspath(out / SUMMARY_FILE)} "
-                               f"could not be written: {e.strerror or e}") from e
+                    for result in skipped:
+                        results[result.id] = result
+                        if on_result is not None:
+                            on_result(result)
+                    started = True
+                    if engine == "local":
+                        n = _local_processes(len(todo), workers)
+                        description = "local" if not todo else f"local, {n} process{'es' if n > 1 else ''}"
+                        _run_local(todo, task, config, n, record)
+                    else:
+                        n = len(client.scheduler_info()["workers"])
+                        description = f"dask {client.scheduler.address}, {n} workers"
+                        _run_dask(todo, task, client, record)
+        except (Terminated, KeyboardInterrupt) as e:
+            if not started:  # stopped before the frames: no summary
+                raise
+            interrupted = e
+        signal_name = None if interrupted is None else "SIGTERM" if isinstance(interrupted, Terminated) else "SIGINT"
+        summary = BatchSummary(os.fspath(dataset.root), out, [results[i] for i in ids if i in results],
+                               time.perf_counter() - start, description, signal_name)
+        try:
+            write_json(out / SUMMARY_FILE, summary.to_dict())
+        except OSError as e:
+            message = f"{summary.report().splitlines()[0]}, but {e.strerror or e}"
+            raise (OSError(e.errno, message) if e.errno else OSError(message)) from e
+        if interrupted is not None:
+            raise interrupted
     return summary
 
 
-def _run_local(todo: list, task, config, workers: int | None, record) -> str:
-    """Run ``task`` over ``todo`` here or in a process pool; returns the engine's description."""
-    if not todo:
-        return "local"
-    n = min(workers, len(todo)) if workers else min(default_workers(), -(-len(todo) // _FRAMES_PER_PROCESS))
+def _local_processes(n_todo: int, workers: int | None) -> int:
+    """The local engine's processes for ``n_todo`` frames: ``workers``, else one per core and at most one per 16 frames."""
+    if workers:
+        return min(workers, n_todo)
+    return min(default_workers(), -(-n_todo // _FRAMES_PER_PROCESS))
+
+
+def _run_local(todo: list, task, config, n: int, record) -> None:
+    """Run ``task`` over ``todo`` here (``n`` 1) or in a pool of ``n`` processes."""
     if n == 1:
         for ref in todo:
             record(task(ref))
-        return "local, 1 process"
-    _run_pool(todo, task, config, n, record)
-    return f"local, {n} processes"
+    elif todo:
+        _run_pool(todo, task, config, n, record)
 
 
 def _run_pool(todo: list, task, config, n: int, record) -> None:
@@ -422,14 +491,16 @@ def _run_pool(todo: list, task, config, n: int, record) -> None:
 
     A worker process that dies breaks the pool and every frame in flight with it. The pool is
     restarted and those frames run again one at a time: one that kills its process alone is failed,
-    the others are done.
+    the others are done. When anything raises here (SIGTERM's :class:`Terminated`, a
+    ``KeyboardInterrupt``), the workers are terminated at once and the pool is shut down before
+    it propagates.
     """
     # spawn: native libraries (OpenMP, Open3D) are not fork-safe once loaded
     context = multiprocessing.get_context("spawn")
     queue, suspects = collections.deque(todo), collections.deque()
     while queue or suspects:
         pending, broken = {}, False
-        pool = concurrent.futures.ProcessPoolExecutor(n, mp_context=context)
+        pool = concurrent.futures.ProcessPoolExecutor(n, mp_context=context, initializer=_ignore_sigint)
         try:
             try:
                 pool.submit(_check_pipeline, config).result()
@@ -455,9 +526,18 @@ def _run_pool(todo: list, task, config, n: int, record) -> None:
                         else:
                             suspects.append(ref)
         except BaseException:
+            # A frame cut short leaves only temporary files, which its next attempt removes. Python
+            # < 3.14 has no ProcessPoolExecutor.terminate_workers().
+            for process in list(pool._processes.values()):
+                process.terminate()
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
+
+
+def _ignore_sigint() -> None:
+    """Pool worker initializer: Ctrl-C, sent to the whole process group, is for the batch's process to handle."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _absolute(ref):
@@ -482,12 +562,11 @@ def _dask_client(stack: contextlib.ExitStack, workers: int | None, scheduler, cl
         raise OSError(f"cannot connect to the Dask scheduler at {scheduler}: {e}") from e
 
 
-def _run_dask(todo: list, task, client, record) -> str:
-    """Run ``task`` over ``todo`` as Dask tasks, a bounded number in flight; returns the engine's description."""
+def _run_dask(todo: list, task, client, record) -> None:
+    """Run ``task`` over ``todo`` as Dask tasks, a bounded number in flight."""
     distributed = _import_distributed()
-    description = f"dask {client.scheduler.address}, {len(client.scheduler_info()['workers'])} workers"
     if not todo:
-        return description
+        return
     token = uuid.uuid4().hex[:12]
     # Enough tasks in flight to keep every worker busy, few enough for millions of frames.
     window = max(64, 4 * sum(client.nthreads().values()))
@@ -516,4 +595,3 @@ def _run_dask(todo: list, task, client, record) -> str:
     except BaseException:
         client.cancel([f for _, f in in_flight.values()])
         raise
-    return description

@@ -3,21 +3,25 @@
 Exit codes: 0 success, 2 bad arguments or unreadable/invalid input (for ``batch``: an unreadable
 dataset; a missing boundary model file), 3 ``batch`` finished but some frames failed, 1 any other
 failure (a missing optional package, an unreachable Dask scheduler, a full disk), 130 interrupted
-(Ctrl-C).
+(Ctrl-C, SIGINT), 143 terminated (SIGTERM; ``batch`` ends its workers and writes the summary of the
+frames that finished first, and a rerun resumes).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.metadata
 import sys
+import warnings
 from pathlib import Path
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_FRAMES_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_FRAMES_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 130, 143
 
 _EXIT_CODES = ("exit status: 0 success, 2 bad arguments or unreadable/invalid input, "
-               "3 (batch) some frames failed, 1 other failures, 130 interrupted")
+               "3 (batch) some frames failed, 1 other failures, 130 interrupted (SIGINT), 143 terminated (SIGTERM)")
 
 
 def _print_summary(seg, out_paths: dict) -> None:
@@ -65,16 +69,31 @@ def _demo(args) -> int:
     return EXIT_OK
 
 
+@contextlib.contextmanager
+def _warnings_to_stderr(command: str):
+    """Print every warning raised inside as one line, ``scenecut3d <command>: warning: <message>``, on stderr."""
+    from tqdm import tqdm
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        tqdm.write(f"scenecut3d {command}: warning: {message}", file=sys.stderr)  # above a progress bar
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")  # one line per frame, even for repeated messages
+        warnings.showwarning = show
+        yield
+
+
 def _segment(args) -> int:
     from . import segment_pointcloud
-    from .datasets.sequences import camera_intrinsics
+    from .datasets.sequences import frame_camera
     from .export import write_outputs
     from .frame import Frame
 
     config = _config(args)
-    intrinsics = camera_intrinsics(args.camera) if args.camera else args.intrinsics
-    frame = Frame.from_files(args.color, args.depth, intrinsics, args.depth_scale)
-    seg = segment_pointcloud(frame, config=config)
+    intrinsics, depth_scale = frame_camera(args.intrinsics, args.camera, args.depth_scale)
+    with _warnings_to_stderr("segment"):
+        frame = Frame.from_files(args.color, args.depth, intrinsics, depth_scale, strict=args.strict)
+        seg = segment_pointcloud(frame, config=config)
     _print_summary(seg, write_outputs(seg, args.output, ply=args.ply, glb=args.glb))
     return EXIT_OK
 
@@ -84,19 +103,19 @@ def _batch(args) -> int:
 
     from .batch import SUMMARY_FILE, segment_dataset
 
-    if args.depth_scale is not None and not args.depth_scale > 0:
-        raise ValueError(f"depth_scale must be a positive number, got {args.depth_scale}")
     config = _config(args)
 
     def report(result):
         if result.status == "failed":
             tqdm.write(f"scenecut3d batch: frame {result.id} failed: {result.message}", file=sys.stderr)
 
-    summary = segment_dataset(args.dataset, args.output, config=config, kind=None if args.kind == "auto" else args.kind,
-                              intrinsics=args.intrinsics, camera=args.camera, depth_scale=args.depth_scale,
-                              workers=args.workers, engine=args.engine, scheduler=args.scheduler,
-                              progress=True if args.progress else None, ply=args.ply, glb=args.glb,
-                              overwrite=args.overwrite, max_frames=args.max_frames, on_result=report)
+    with _warnings_to_stderr("batch"):
+        summary = segment_dataset(args.dataset, args.output, config=config,
+                                  kind=None if args.kind == "auto" else args.kind, intrinsics=args.intrinsics,
+                                  camera=args.camera, depth_scale=args.depth_scale, workers=args.workers,
+                                  engine=args.engine, scheduler=args.scheduler, progress=True if args.progress else None,
+                                  ply=args.ply, glb=args.glb, overwrite=args.overwrite, max_frames=args.max_frames,
+                                  on_result=report, strict=args.strict)
     print(summary.report())
     print(f"wrote {args.output / SUMMARY_FILE}")
     return EXIT_OK if summary.ok else EXIT_FRAMES_FAILED
@@ -106,9 +125,19 @@ def _add_camera(parser, required: bool) -> None:
     from .datasets.sequences import CAMERAS
 
     camera = parser.add_mutually_exclusive_group(required=required)
-    camera.add_argument("--intrinsics", type=Path, help="intrinsics JSON (flat fx/fy/cx/cy/width/height or Open3D's)")
+    camera.add_argument("--intrinsics", type=Path,
+                        help="intrinsics JSON: flat fx/fy/cx/cy/width/height, Open3D's camera intrinsic or parameters, "
+                             "or ROS CameraInfo (width, height, K); its depth_scale, if any, is the depth scale")
     camera.add_argument("--camera", choices=list(CAMERAS),
-                        help="a known camera: Open3D's PrimeSense default or TUM's fr1/fr2/fr3 calibration")
+                        help="a known camera: Open3D's PrimeSense default (depth scale 1000) or TUM's fr1/fr2/fr3 "
+                             "calibration (depth scale 5000)")
+
+
+def _add_depth_checks(parser, default: str) -> None:
+    parser.add_argument("--depth-scale", type=float, help=f"depth units per metre (default: {default})")
+    parser.add_argument("--strict", action="store_true",
+                        help="refuse implausible depth (8-bit, median depth outside 0.1-20 m: a wrong depth scale, "
+                             "under 5%% valid pixels) instead of warning")
 
 
 def _add_boundary_model(parser) -> None:
@@ -125,6 +154,7 @@ def _add_formats(parser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="scenecut3d", description="Segment RGB-D frames into object instances and planar surfaces.",
                                      epilog=_EXIT_CODES)
+    parser.add_argument("--version", action="version", version=f"scenecut3d {importlib.metadata.version('scenecut3d')}")
     commands = parser.add_subparsers(dest="command", required=True)
     demo = commands.add_parser("demo", help="segment the embedded synthetic scene and write every output",
                                description="Segment the embedded synthetic scene and write labels.png, overlay.png, "
@@ -139,7 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     segment.add_argument("--color", required=True, type=Path, help="8-bit colour image")
     segment.add_argument("--depth", required=True, type=Path, help="16-bit depth PNG")
     _add_camera(segment, required=True)
-    segment.add_argument("--depth-scale", type=float, default=1000.0, help="depth units per metre (default 1000; TUM 5000)")
+    _add_depth_checks(segment, "the intrinsics file's depth_scale, else the camera's, else 1000")
     segment.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     _add_formats(segment)
     _add_boundary_model(segment)
@@ -157,7 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--kind", choices=["auto", "folder", "tum", "icl"], default="auto",
                        help="dataset layout (default: told from its files)")
     _add_camera(batch, required=False)
-    batch.add_argument("--depth-scale", type=float, help="depth units per metre (default: 5000 for TUM, else 1000)")
+    _add_depth_checks(batch, "each frame's sidecar's depth_scale, else the intrinsics file's, else the camera's, "
+                             "else 5000 for a TUM sequence and 1000 otherwise")
     batch.add_argument("--workers", type=int,
                        help="frames segmented in parallel processes (default: one per CPU core, at most one per 16 "
                             "frames to segment); with --engine dask and no --scheduler, the worker processes of a "
@@ -178,6 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    from .batch import Terminated
+
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
@@ -185,10 +218,15 @@ def main(argv=None) -> int:
         print(f"scenecut3d {args.command}: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (OSError, ImportError) as e:
-        print(f"scenecut3d {args.command}: error: {e}", file=sys.stderr)
+        # the writers' errors name their file in strerror: "cannot write segments.json in OUT: ..."
+        message = e.strerror if isinstance(e, OSError) and e.strerror and e.filename is None else e
+        print(f"scenecut3d {args.command}: error: {message}", file=sys.stderr)
         return EXIT_FAILURE
+    # files are written atomically: what is finished stays, and a batch resumes from there
+    except Terminated:
+        print(f"scenecut3d {args.command}: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
-        # files are written atomically: what is finished stays, and a batch resumes from there
         print(f"scenecut3d {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 

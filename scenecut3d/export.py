@@ -1,9 +1,11 @@
 """Export stage: every file the package writes, written atomically.
 
-Each writer writes to a temporary file in the target's folder and renames it into place, so an
-interrupted or failed export never leaves a partial file behind. Exports of several files write
-all of them first and rename them only when every one is complete, ``segments.json`` last: a
-folder with a ``segments.json`` holds a finished export.
+Each writer writes to a temporary file in the target's folder, syncs it to disk and renames it
+into place, then syncs the folder, so an interrupted or failed export never leaves a partial file
+behind, not even after a power cut. Exports of several files write all of them first and rename
+them only when every one is complete, ``segments.json`` last: a folder with a ``segments.json``
+holds a finished export. Files get the mode ``open`` gives new files (0o666 less the umask: 0644
+under umask 022), and an error names the output it could not write, never its temporary file.
 
 Formats: PNG (labels, overlay), JSON (summary), PLY (one per segment: a mesh when it has faces,
 else points) and GLB (one glTF scene, one node per segment).
@@ -12,10 +14,12 @@ else points) and GLB (one glTF scene, one node per segment).
 from __future__ import annotations
 
 import contextlib
+import errno
+import functools
 import json
 import os
 import re
-import tempfile
+import secrets
 from pathlib import Path
 
 import numpy as np
@@ -31,14 +35,45 @@ _SEGMENT_FILE = re.compile(r"(plane|object)_\d{3,}\.ply")
 _CAMERA_TO_GLTF = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
+def _output_error(path: Path, error: OSError) -> OSError:
+    """``error`` (same errno) with a message naming the output ``path``, not a temporary file."""
+    message = f"cannot write {path.name} in {os.fspath(path.parent)}: {error.strerror or error}"
+    return OSError(error.errno, message) if error.errno else OSError(message)
+
+
+@contextlib.contextmanager
+def _writing(path: Path):
+    """Raise an ``OSError`` of the block as :func:`_output_error` of ``path``."""
+    try:
+        yield
+    except OSError as e:
+        raise _output_error(path, e) from e
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
 @contextlib.contextmanager
 def atomic_paths(paths):
     """Yield temporary paths beside ``paths``; rename them into place, in order, only if the block succeeds.
+
+    Each temporary file is created empty, as ``open`` creates files (mode 0o666 less the umask),
+    for the block to write. When it succeeds every file is synced to disk, then all are renamed,
+    then their folders are synced: a file in place is complete, even after a power cut. When
+    anything fails the temporary files are removed.
 
     Raises
     ------
     ValueError
         If the folder of a path does not exist.
+    OSError
+        When a temporary file cannot be created, synced or renamed, naming its output
+        (``cannot write segments.json in /out/f1: No space left on device``).
     """
     paths = [Path(p) for p in paths]
     for path in paths:
@@ -47,17 +82,30 @@ def atomic_paths(paths):
     tmps = []
     try:
         for path in paths:
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-            os.close(fd)
-            tmps.append(Path(tmp))
+            tmp = path.with_name(f".{path.name}.{secrets.token_hex(8)}{path.suffix}")
+            with _writing(path):
+                # the kernel applies the umask (and a folder's default ACL) to 0o666, as for any new file
+                os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            tmps.append(tmp)
         yield list(tmps)
         for tmp, path in zip(tmps, paths):
-            os.replace(tmp, path)
+            with _writing(path):
+                _fsync(tmp)
+        for tmp, path in zip(tmps, paths):
+            with _writing(path):
+                os.replace(tmp, path)
     except BaseException:
         for tmp in tmps:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)
         raise
+    for folder, path in {path.parent: path for path in paths}.items():  # each folder with its last file
+        with _writing(path):
+            try:
+                _fsync(folder)
+            except OSError as e:
+                if e.errno != errno.EINVAL:  # EINVAL: a filesystem that cannot sync folders
+                    raise
 
 
 @contextlib.contextmanager
@@ -65,6 +113,17 @@ def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
     with atomic_paths([path]) as (tmp,):
         yield tmp
+
+
+def _write_files(files: list) -> None:
+    """Write ``files``, ``(path, write)`` pairs where ``write(tmp)`` writes one, through :func:`atomic_paths`.
+
+    An ``OSError`` of a ``write`` names its output, as those of :func:`atomic_paths` do.
+    """
+    with atomic_paths([path for path, _ in files]) as tmps:
+        for tmp, (path, write) in zip(tmps, files):
+            with _writing(path):
+                write(tmp)
 
 
 def _check_png(image) -> np.ndarray:
@@ -86,18 +145,20 @@ def _save_json(tmp: Path, data) -> None:
     tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
 
 
+def _save_bytes(tmp: Path, data: bytes) -> None:
+    tmp.write_bytes(data)
+
+
 def write_png(path, image: np.ndarray) -> Path:
     """Write an (H, W) uint8/uint16 or (H, W, 3) uint8 image as PNG."""
     image = _check_png(image)
-    with atomic_path(path) as tmp:
-        _save_png(tmp, image)
+    _write_files([(Path(path), functools.partial(_save_png, image=image))])
     return Path(path)
 
 
 def write_json(path, data) -> Path:
     """Write ``data`` as indented UTF-8 JSON."""
-    with atomic_path(path) as tmp:
-        _save_json(tmp, data)
+    _write_files([(Path(path), functools.partial(_save_json, data=data))])
     return Path(path)
 
 
@@ -132,11 +193,13 @@ def build_scene(segmentation):
     Planes are their :meth:`~scenecut3d.Segmentation.plane_meshes`, objects their
     :meth:`~scenecut3d.Segmentation.object_meshes`; a segment without faces is its points, one
     without valid points an empty node. Each node's metadata (glTF ``extras``) is the segment's
-    ``to_dict()``: id, kind, counts, colour, and for planes ``plane`` ``[a, b, c, d]`` and
-    ``area_m2``. Vertex data and plane equations are in the camera frame (metres; x right, y down,
+    entry of :meth:`~scenecut3d.Segmentation.to_dict` (``segments.json``): id, kind, counts,
+    colour, centroid, boxes, and for planes ``plane`` ``[a, b, c, d]``, ``area_m2`` and ``rms_m``.
+    Vertex data, plane equations and boxes are in the camera frame (metres; x right, y down,
     z forward); the segment nodes hang under a node ``camera_frame`` that turns them into glTF's
     y-up, looking-down-−z convention, so viewers show the scene upright. The scene's metadata is
-    the image size and intrinsics.
+    the rest of that summary: conventions, version, image size, intrinsics, depth scale, source
+    files and config.
     """
     return _build_scene(segmentation, _segment_geometry(segmentation))
 
@@ -147,25 +210,24 @@ def _build_scene(segmentation, geometry: dict):
     if all(g is None for g in geometry.values()):
         raise ValueError("cannot build a GLB scene: no segment has a valid point")
     scene = trimesh.Scene()
-    h, w = segmentation.labels.shape
-    scene.metadata.update({"width": w, "height": h, "intrinsics": segmentation.frame.intrinsics.to_dict(),
-                           "n_planes": len(segmentation.planes), "n_objects": len(segmentation.objects)})
+    summary = segmentation.to_dict()
+    entries = summary.pop("segments")
+    scene.metadata.update(summary)
     scene.graph.update(frame_to="camera_frame", frame_from=scene.graph.base_frame, matrix=_CAMERA_TO_GLTF)
-    for s in segmentation.segments:
+    for s, entry in zip(segmentation.segments, entries):
         name = segment_name(s)
         if geometry[s.id] is None:
-            scene.graph.update(frame_to=name, frame_from="camera_frame", metadata=s.to_dict())
+            scene.graph.update(frame_to=name, frame_from="camera_frame", metadata=entry)
         else:
             scene.add_geometry(geometry[s.id], node_name=name, geom_name=name, parent_node_name="camera_frame",
-                               metadata=s.to_dict())
+                               metadata=entry)
     return scene
 
 
 def write_glb(segmentation, path) -> Path:
     """Write :func:`build_scene` as a binary glTF (``.glb``) file."""
     path = Path(path)
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(build_scene(segmentation).export(file_type="glb"))
+    _write_files([(path, functools.partial(_save_bytes, data=build_scene(segmentation).export(file_type="glb")))])
     return path
 
 
@@ -197,24 +259,19 @@ def write_outputs(segmentation, folder, *, ply: bool = False, glb: bool = False)
     if ply:
         for s in segmentation.segments:
             if geometry[s.id] is not None:
-                files[segment_name(s)] = (folder / f"{segment_name(s)}.ply", geometry[s.id].export(file_type="ply"))
+                files[segment_name(s)] = (folder / f"{segment_name(s)}.ply",
+                                          functools.partial(_save_bytes, data=geometry[s.id].export(file_type="ply")))
     if glb:
-        files["glb"] = (folder / "scene.glb", _build_scene(segmentation, geometry).export(file_type="glb"))
-    files["labels"] = (folder / "labels.png", segmentation.labels.astype(np.uint16))
-    files["overlay"] = (folder / "overlay.png", segmentation.overlay())
-    files["summary"] = (folder / "segments.json", segmentation.to_dict())
+        files["glb"] = (folder / "scene.glb",
+                        functools.partial(_save_bytes, data=_build_scene(segmentation, geometry).export(file_type="glb")))
+    files["labels"] = (folder / "labels.png", functools.partial(_save_png, image=segmentation.labels.astype(np.uint16)))
+    files["overlay"] = (folder / "overlay.png", functools.partial(_save_png, image=segmentation.overlay()))
+    files["summary"] = (folder / "segments.json", functools.partial(_save_json, data=segmentation.to_dict()))
 
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     try:
-        with atomic_paths([path for path, _ in files.values()]) as tmps:
-            for tmp, (name, (_, data)) in zip(tmps, files.items()):
-                if name == "summary":
-                    _save_json(tmp, data)
-                elif name in ("labels", "overlay"):
-                    _save_png(tmp, data)
-                else:
-                    tmp.write_bytes(data)
+        _write_files(list(files.values()))
     except BaseException:
         if created:
             with contextlib.suppress(OSError):

@@ -8,6 +8,7 @@ reader under test. The robustness tests break real files, kill real processes (a
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import errno
 import json
@@ -320,7 +321,7 @@ def test_a_full_disk_fails_the_frame_it_hits(tmp_path, pairs, monkeypatch):
     monkeypatch.setattr(export, "_save_png", fill_up_on_f2_overlay)
     summary = segment_dataset(pairs, tmp_path / "out", workers=1)
     assert [r.status for r in summary.results] == ["done", "failed", "done"]
-    assert summary.failed[0].message == f"cannot write {tmp_path / 'out' / 'f2'}: No space left on device"
+    assert summary.failed[0].message == f"cannot write overlay.png in {tmp_path / 'out' / 'f2'}: No space left on device"
     assert listing(tmp_path / "out") == [SUMMARY_FILE, "f1", "f10"] and no_temporary_files(tmp_path / "out")
 
 
@@ -339,8 +340,8 @@ def test_a_summary_that_cannot_be_written(tmp_path, pairs, monkeypatch, capsys):
         save_json(tmp, data)
 
     monkeypatch.setattr(export, "_save_json", fill_up_on_the_summary)
-    with pytest.raises(OSError, match="3 frames: 2 segmented, 1 already done, 0 failed .* but the summary .* could "
-                                      "not be written: No space left on device") as error:
+    with pytest.raises(OSError, match=f"3 frames: 2 segmented, 1 already done, 0 failed .*, but cannot write {SUMMARY_FILE} "
+                                      f"in {out}: No space left on device") as error:
         segment_dataset(pairs, out, workers=1)
     assert error.value.errno == errno.ENOSPC
     # the frames are finished, the last complete summary stays, nothing is half-written
@@ -355,7 +356,7 @@ def test_a_summary_that_cannot_be_written(tmp_path, pairs, monkeypatch, capsys):
 class KillsItsProcess(FrameRef):
     """A frame whose reading kills the process reading it, as a segfault or the OOM killer would."""
 
-    def frame(self):
+    def frame(self, **options):
         os.kill(os.getpid(), signal.SIGKILL)
 
 
@@ -409,3 +410,50 @@ def test_a_killed_batch_resumes_and_leaves_nothing_half_written(tmp_path, small_
         assert listing(out / name) == ["labels.png", "overlay.png", "segments.json"]
         json.loads((out / name / "segments.json").read_text(encoding="utf-8"))
         np.testing.assert_array_equal(image, labels[0])  # every frame is the same scene
+
+
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
+def test_a_signalled_batch_ends_its_workers_writes_its_summary_and_resumes(tmp_path, small_scene, signum, status):
+    psutil = pytest.importorskip("psutil")
+    from scenecut3d.cli import main
+
+    names = [f"s{i}" for i in range(6)]
+    for name in names:
+        write_scene(small_scene, tmp_path / "data", name)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "scenecut3d.cli", "batch", str(tmp_path / "data"), "-o", str(out),
+                             "--workers", "2", "--boundary-model", "geometric"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        # three frames written: the first one's result has reached the batch's process by then
+        while len(list(out.glob("*/segments.json"))) < 3 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        children = psutil.Process(proc.pid).children(recursive=True)
+        commands = [" ".join(c.cmdline()) for c in children]
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == status, err.decode()
+    assert err.decode().endswith("terminated\n" if signum == signal.SIGTERM else "interrupted\n")
+    # the two workers and multiprocessing's resource tracker end with it
+    assert len(children) == 3 and sum("multiprocessing.resource_tracker" in c for c in commands) == 1
+    _, alive = psutil.wait_procs(children, timeout=10)
+    assert not alive
+    finished = {p.parent.name for p in out.glob("*/segments.json")}
+    assert 3 <= len(finished) < len(names)
+    report = json.loads((out / SUMMARY_FILE).read_text(encoding="utf-8"))
+    assert report["interrupted"] == signal.Signals(signum).name
+    listed = {r["id"] for r in report["results"]}
+    # a frame written just before the signal may not have reported back: at most one per worker
+    assert listed and listed <= finished and len(finished - listed) <= 2
+    assert all(r["status"] == "done" for r in report["results"]) and report["frames"] == len(listed)
+
+    assert main(["batch", str(tmp_path / "data"), "-o", str(out), "--workers", "1", "--boundary-model", "geometric"]) == 0
+    report = json.loads((out / SUMMARY_FILE).read_text(encoding="utf-8"))
+    assert report["interrupted"] is None and [r["id"] for r in report["results"]] == names
+    assert {r["id"] for r in report["results"] if r["status"] == "skipped"} == finished
+    assert {r["id"] for r in report["results"] if r["status"] == "done"} == set(names) - finished
+    assert listing(out) == sorted([*names, SUMMARY_FILE]) and no_temporary_files(out)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import struct
@@ -376,3 +377,78 @@ def test_a_new_ply_export_replaces_the_segment_files_of_an_old_one(tmp_path, sma
     small_segmentation.export(tmp_path, format="ply")
     names = listing(tmp_path)
     assert "object_999.ply" not in names and "notes.ply" in names and "plane_001.ply" in names
+
+
+# -- permissions, durability, error messages -------------------------------------------------------
+
+
+def write_every_output(folder, segmentation):
+    """Every writer's files in ``folder``: the PLY export's, a GLB and a batch summary."""
+    from scenecut3d.batch import SUMMARY_FILE, BatchSummary
+
+    write_outputs(segmentation, folder, ply=True, glb=True)
+    write_json(folder / SUMMARY_FILE, BatchSummary("data", folder).to_dict())
+    return listing(folder)
+
+
+def test_outputs_get_the_mode_of_the_umask(tmp_path, small_segmentation):
+    for umask, mode in [(0o022, 0o644), (0o077, 0o600)]:
+        folder = tmp_path / oct(umask)
+        folder.mkdir()
+        previous = os.umask(umask)
+        try:
+            names = write_every_output(folder, small_segmentation)
+        finally:
+            os.umask(previous)
+        assert {"labels.png", "overlay.png", "segments.json", "scene.glb", "plane_001.ply",
+                "batch_summary.json"} <= set(names)
+        assert {name: oct((folder / name).stat().st_mode & 0o777) for name in names} == {name: oct(mode) for name in names}
+
+
+def test_outputs_are_synced_before_the_rename_and_their_folder_after(tmp_path, small_segmentation, monkeypatch):
+    synced = []  # (inode, is a folder, the final names present then)
+    real_fsync = os.fsync
+
+    def fsync(fd):
+        st = os.fstat(fd)
+        synced.append((st.st_ino, os.path.isdir(f"/proc/self/fd/{fd}"), set(listing(tmp_path))))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    names = write_every_output(tmp_path, small_segmentation)
+    inodes = {name: (tmp_path / name).stat().st_ino for name in names}
+    files = [(ino, present) for ino, is_dir, present in synced if not is_dir]
+    folders = [(ino, present) for ino, is_dir, present in synced if is_dir]
+    # every file once, while it still had its temporary name
+    assert sorted(ino for ino, _ in files) == sorted(inodes.values())
+    by_inode = {ino: name for name, ino in inodes.items()}
+    assert all(by_inode[ino] not in present for ino, present in files)
+    # the folder after each export's renames
+    assert [ino for ino, _ in folders] == [tmp_path.stat().st_ino] * 2
+    assert "segments.json" in folders[0][1] and "batch_summary.json" in folders[1][1]
+
+
+@pytest.mark.parametrize("step", ["write", "sync", "rename"])
+def test_a_failed_write_names_the_output_and_leaves_no_temporary_file(tmp_path, small_segmentation, monkeypatch,
+                                                                      step):
+    from scenecut3d import export
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    if step == "write":
+        monkeypatch.setattr(export, "_save_json", full)
+    elif step == "sync":
+        monkeypatch.setattr(os, "fsync", full)
+    else:
+        monkeypatch.setattr(os, "replace", full)
+    folder = tmp_path / "out"
+    with pytest.raises(OSError) as error:
+        write_outputs(small_segmentation, folder)
+    name = "segments.json" if step == "write" else "labels.png"  # the first output to sync or rename
+    assert error.value.errno == errno.ENOSPC
+    assert error.value.strerror == f"cannot write {name} in {folder}: No space left on device"
+    assert listing(tmp_path) == []
+    with pytest.raises(OSError, match=r"cannot write s\.json in .*: No space left on device$") as error:
+        write_json(tmp_path / "s.json", {})
+    assert ".s.json." not in str(error.value) and listing(tmp_path) == []
