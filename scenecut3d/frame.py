@@ -14,11 +14,14 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass
+import sys
+import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Intrinsics", "Frame", "as_frame", "read_intrinsics", "read_json_object", "read_image", "MIN_DEPTH_M", "MAX_PIXELS"]
+__all__ = ["Intrinsics", "Frame", "as_frame", "read_intrinsics", "read_json_object", "read_image", "DepthScaleWarning",
+           "MIN_DEPTH_M", "MAX_PIXELS", "PLAUSIBLE_MEDIAN_DEPTH_M", "MIN_VALID_SHARE"]
 
 #: Smallest valid depth (1 µm): nearer depth is invalid, like zero, so that no stage divides by ~0.
 MIN_DEPTH_M = 1e-6
@@ -26,6 +29,22 @@ MIN_DEPTH_M = 1e-6
 MAX_PIXELS = 1 << 28
 #: Largest |fx|, |fy|, |cx|, |cy| accepted, in pixels: larger values overflow float32 pixel arithmetic.
 MAX_INTRINSIC = 1e9
+#: Range of the median valid depth of a plausible indoor frame, in metres; outside it the depth scale is likely wrong.
+PLAUSIBLE_MEDIAN_DEPTH_M = (0.1, 20.0)
+#: Smallest plausible share of pixels with valid depth.
+MIN_VALID_SHARE = 0.05
+#: Depth scales named when the median depth is implausible: raw units per metre, and whose they are.
+_KNOWN_SCALES = ((1.0, "metres"), (1000.0, "millimetres: NYU, Kinect, RealSense"), (5000.0, "TUM"))
+#: Open3D's default ``depth_trunc`` (m) of ``RGBDImage.create_from_color_and_depth``.
+_OPEN3D_DEPTH_TRUNC = 3.0
+#: Share of invalid pixels, with the depth ending just below 3 m, that betrays Open3D's default truncation.
+_TRUNCATED_INVALID_SHARE = 0.2
+
+
+class DepthScaleWarning(UserWarning):
+    """Depth that is likely in the wrong units or has lost its range: an implausible median depth, few
+    valid pixels, an 8-bit image, or an Open3D ``RGBDImage`` truncated at 3 m. With ``strict=True``
+    the same finding is a ``ValueError``."""
 
 
 @dataclass(frozen=True)
@@ -110,25 +129,52 @@ def read_json_object(path, what: str) -> dict:
 def read_intrinsics(path_or_dict) -> Intrinsics:
     """Read intrinsics from a JSON file or a dict.
 
-    Two layouts are accepted: flat ``{"width", "height", "fx", "fy", "cx", "cy"}`` (the layout of
-    ``index.json`` files), and Open3D's ``{"width", "height", "intrinsic_matrix": [9 numbers,
-    column-major]}`` written by ``open3d.io.write_pinhole_camera_intrinsic``.
+    Accepted layouts:
+
+    * flat ``{"width", "height", "fx", "fy", "cx", "cy"}`` (the layout of ``index.json`` files);
+    * Open3D's ``{"width", "height", "intrinsic_matrix": [9 numbers, column-major]}``, written by
+      ``open3d.io.write_pinhole_camera_intrinsic``;
+    * Open3D's ``PinholeCameraParameters`` (``{"class_name", "extrinsic", "intrinsic": {...}}``,
+      written by ``open3d.io.write_pinhole_camera_parameters``): its ``intrinsic``;
+    * ROS ``CameraInfo``: ``{"width", "height", "K" or "k": [9 numbers, row-major]}``.
+
+    Other keys (``depth_scale``, distortion) are ignored.
     """
     if isinstance(path_or_dict, dict):
-        data, source = path_or_dict, "intrinsics dict"
-    else:
-        source = os.fspath(path_or_dict)
-        data = read_json_object(source, "intrinsics file")
+        return _parse_intrinsics(path_or_dict, "intrinsics dict")
+    source = os.fspath(path_or_dict)
+    return _parse_intrinsics(read_json_object(source, "intrinsics file"), source)
+
+
+def _parse_intrinsics(data: dict, source: str) -> Intrinsics:
+    """:func:`read_intrinsics` of a loaded JSON object; ``source`` names it in errors."""
+    if isinstance(data.get("intrinsic"), dict):
+        data = data["intrinsic"]
     try:
         if "intrinsic_matrix" in data:
-            try:
-                k = np.asarray(data["intrinsic_matrix"], dtype=float).reshape(3, 3).T
-            except (TypeError, ValueError):
-                raise ValueError(f"{source}: intrinsic_matrix must be 9 numbers, got {data['intrinsic_matrix']!r}") from None
-            return Intrinsics(data["width"], data["height"], k[0, 0], k[1, 1], k[0, 2], k[1, 2])
+            return _from_matrix(data["intrinsic_matrix"], data["width"], data["height"], f"{source}: intrinsic_matrix",
+                                column_major=True)
+        for key in ("K", "k"):
+            if key in data:
+                return _from_matrix(data[key], data["width"], data["height"], f"{source}: {key}")
         return Intrinsics(*(data[key] for key in ("width", "height", "fx", "fy", "cx", "cy")))
     except KeyError as e:
         raise ValueError(f"{source}: missing intrinsics field {e.args[0]!r}") from None
+
+
+def _from_matrix(k, width, height, name: str, column_major: bool = False) -> Intrinsics:
+    """Intrinsics from a camera matrix K = [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (3×3 or 9 numbers)."""
+    order = "column-major" if column_major else "row-major"
+    try:
+        k = np.asarray(k, dtype=float).reshape(3, 3)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 9 numbers ({order}) or 3×3, got {k!r}") from None
+    if column_major:
+        k = k.T
+    if k[0, 1] != 0 or k[1, 0] != 0 or (k[2] != (0.0, 0.0, 1.0)).any():
+        raise ValueError(f"{name} must be a pinhole camera matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] "
+                         f"({order}, no skew), got {k.tolist()}")
+    return Intrinsics(width, height, k[0, 0], k[1, 1], k[0, 2], k[1, 2])
 
 
 def read_image(path) -> np.ndarray:
@@ -189,8 +235,8 @@ def _colour_to_uint8(color) -> np.ndarray:
     raise TypeError(f"colour must be uint8, uint16 or float in [0, 1], got dtype {color.dtype}")
 
 
-def _depth_to_metres(depth, depth_scale) -> np.ndarray:
-    """(H, W) float32 metres, NaN where invalid: zero, NaN, ±inf, below MIN_DEPTH_M or beyond float32."""
+def _depth_to_metres(depth, depth_scale) -> tuple[np.ndarray, float]:
+    """(H, W) float32 metres, NaN where invalid (zero, NaN, ±inf, below MIN_DEPTH_M or beyond float32), and the scale used."""
     depth = _as_array(depth, "depth")
     if depth.ndim == 3 and depth.shape[2] == 1:
         depth = depth[:, :, 0]
@@ -213,7 +259,42 @@ def _depth_to_metres(depth, depth_scale) -> np.ndarray:
         # Division in float64 first: a large raw depth over a small scale can be in range as metres.
         metres = (depth.astype(np.float64) / depth_scale).astype(np.float32)
     metres[~np.isfinite(metres) | (metres < MIN_DEPTH_M)] = np.nan
-    return metres
+    return metres, depth_scale
+
+
+def _report(message: str, strict: bool) -> None:
+    """A :class:`DepthScaleWarning`, or a ``ValueError`` if ``strict``."""
+    if strict:
+        raise ValueError(message)
+    # point the warning at the first caller outside the package
+    frame, level, package = sys._getframe(), 1, os.path.dirname(__file__)
+    while frame.f_back is not None and frame.f_code.co_filename.startswith(package):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, DepthScaleWarning, stacklevel=level)
+
+
+def _check_plausible(metres: np.ndarray, dtype: np.dtype, depth_scale: float, strict: bool, source: str) -> None:
+    """Report depth implausible for an indoor sensor: 8-bit, a median valid depth outside
+    :data:`PLAUSIBLE_MEDIAN_DEPTH_M`, or fewer than :data:`MIN_VALID_SHARE` valid pixels."""
+    if dtype == np.uint8 or dtype == np.int8:
+        _report(f"{source} is 8-bit: depth must be 16-bit or float; an 8-bit PNG has lost its range "
+                "(save depth as a 16-bit PNG)", strict)
+        return
+    valid = np.isfinite(metres)
+    share = valid.mean()
+    median = float(np.median(metres[valid]))
+    low, high = PLAUSIBLE_MEDIAN_DEPTH_M
+    if not low <= median <= high:
+        raw = median * depth_scale
+        fits = [f"{scale:g} ({who}; median {raw / scale:.2g} m)" for scale, who in _KNOWN_SCALES
+                if scale != depth_scale and low <= raw / scale <= high]
+        cause = f"is the depth scale {' or '.join(fits)}?" if fits else "is this a depth image?"
+        _report(f"{source}: median valid depth {median:.4g} m with depth scale {depth_scale:g} (raw units per metre) "
+                f"is implausible for an indoor sensor ({low:g}-{high:g} m): {cause} "
+                "pass the right scale (--depth-scale N, or depth_scale=N)", strict)
+    elif share < MIN_VALID_SHARE:
+        _report(f"{source}: only {share:.1%} of the pixels have valid depth (at least {MIN_VALID_SHARE:.0%} expected): "
+                "is it the frame's depth image, registered to the colour image and not truncated?", strict)
 
 
 @dataclass(eq=False)
@@ -230,11 +311,16 @@ class Frame:
         RGB colour of every pixel.
     intrinsics : Intrinsics
         The pinhole camera that produced ``xyz``.
+    source : dict
+        What it was made from, as far as known: ``depth_scale`` (the raw depth units per metre it
+        was divided by) and ``color``/``depth`` (absolute paths of the image files). Empty for a
+        frame built from points.
     """
 
     xyz: np.ndarray
     color: np.ndarray
     intrinsics: Intrinsics
+    source: dict = field(default_factory=dict)
 
     def __post_init__(self):
         xyz, color = self.xyz, self.color
@@ -277,7 +363,8 @@ class Frame:
     # -- constructors ------------------------------------------------------------------------------
 
     @classmethod
-    def from_arrays(cls, color, depth, intrinsics: Intrinsics | None = None, depth_scale: float | None = None) -> "Frame":
+    def from_arrays(cls, color, depth, intrinsics=None, depth_scale: float | None = None, *,
+                    strict: bool = False) -> "Frame":
         """Build a frame from colour and depth arrays.
 
         Parameters
@@ -287,10 +374,21 @@ class Frame:
             Zero, NaN, infinite values and depth below :data:`MIN_DEPTH_M` (after ``depth_scale``)
             are invalid depth; negative values are refused.
         intrinsics : Intrinsics, optional
-            Defaults to :meth:`Intrinsics.primesense` (640×480 only).
+            Or an Open3D intrinsic, a dict or JSON path (:func:`read_intrinsics`), or a 3×3 camera
+            matrix K (numpy array or nested list; the size is the images'). Defaults to
+            :meth:`Intrinsics.primesense` (640×480 only).
         depth_scale : float, optional
-            Raw units per metre: ``depth_metres = depth / depth_scale``. Defaults to 1000 (millimetres:
-            NYU, Kinect, RealSense) for integer depth and 1 (metres) for floating-point depth. TUM uses 5000.
+            Raw units per metre: ``depth_metres = depth / depth_scale``, for integer and floating-point
+            depth alike. Defaults to 1000 (millimetres: NYU, Kinect, RealSense) for integer depth and
+            1 for floating-point depth, which is then metres. TUM uses 5000.
+        strict : bool
+            Refuse implausible depth (``ValueError``) instead of warning.
+
+        Warns
+        -----
+        DepthScaleWarning
+            8-bit depth, a median valid depth outside :data:`PLAUSIBLE_MEDIAN_DEPTH_M` (likely a
+            wrong ``depth_scale``), or fewer than :data:`MIN_VALID_SHARE` valid pixels.
 
         Raises
         ------
@@ -298,13 +396,21 @@ class Frame:
             Arrays of an unusable dtype, a non-numeric ``depth_scale`` or intrinsics of an unusable type.
         ValueError
             Empty images or more than :data:`MAX_PIXELS` pixels, shapes that do not match each other or
-            the intrinsics, negative depth, a non-positive ``depth_scale``, or no valid pixel at all.
-            docs/robustness.md lists every case.
+            the intrinsics, negative depth, a non-positive ``depth_scale``, no valid pixel at all, or
+            (``strict``) implausible depth. docs/robustness.md lists every case.
         """
-        depth_m = _depth_to_metres(depth, depth_scale)
+        return cls._build(color, depth, intrinsics, depth_scale, strict, "depth")
+
+    @classmethod
+    def _build(cls, color, depth, intrinsics, depth_scale, strict: bool, source: str) -> "Frame":
+        """:meth:`from_arrays`, naming the depth ``source`` in reports of implausible depth."""
+        depth = _as_array(depth, "depth")
+        depth_m, depth_scale = _depth_to_metres(depth, depth_scale)
         color8 = _colour_to_uint8(color)
         if color8.shape[:2] != depth_m.shape:
-            raise ValueError(f"colour is {color8.shape[1]}×{color8.shape[0]} but depth is {depth_m.shape[1]}×{depth_m.shape[0]}")
+            raise ValueError(f"colour is {color8.shape[1]}×{color8.shape[0]} but depth is {depth_m.shape[1]}×{depth_m.shape[0]}: "
+                             "depth must be registered to colour (one depth per colour pixel, as RealSense's "
+                             "rs.align or Azure Kinect's depth_image_to_color_camera give)")
         if intrinsics is None:
             intrinsics = Intrinsics.primesense()
             if depth_m.shape != (intrinsics.height, intrinsics.width):
@@ -313,45 +419,52 @@ class Frame:
                     "(Open3D's PrimeSense) is 640×480: pass the camera's intrinsics"
                 )
         elif not isinstance(intrinsics, Intrinsics):
-            intrinsics = _intrinsics_from_any(intrinsics)
+            intrinsics = _intrinsics_from_any(intrinsics, depth_m.shape)
         if depth_m.shape != (intrinsics.height, intrinsics.width):
             raise ValueError(
                 f"depth is {depth_m.shape[1]}×{depth_m.shape[0]} but the intrinsics are {intrinsics.width}×{intrinsics.height}"
             )
-        frame = cls(backproject(depth_m, intrinsics), color8, intrinsics)
+        frame = cls(backproject(depth_m, intrinsics), color8, intrinsics, {"depth_scale": float(depth_scale)})
         if not frame.valid.any():
             raise ValueError(f"depth has no valid pixel (all zero, NaN, infinite or below {MIN_DEPTH_M:g} m, "
                              "or back-projected beyond float32 by the intrinsics)")
+        _check_plausible(frame.depth, depth.dtype, depth_scale, strict, source)
         return frame
 
     @classmethod
-    def from_files(cls, color_path, depth_path, intrinsics=None, depth_scale: float | None = None) -> "Frame":
+    def from_files(cls, color_path, depth_path, intrinsics=None, depth_scale: float | None = None, *,
+                   strict: bool = False) -> "Frame":
         """Read a colour image (8-bit) and a depth image (16-bit PNG, raw units) from disk.
 
-        ``intrinsics`` is an :class:`Intrinsics`, an Open3D intrinsic, a dict or a JSON path
-        (see :func:`read_intrinsics`).
+        ``intrinsics``, ``depth_scale`` and ``strict`` as :meth:`from_arrays`; warnings and errors
+        about implausible depth name the depth file.
         """
         color, depth = read_image(color_path), read_image(depth_path)
+        source = f"depth image {os.fspath(depth_path)!r}"
         if depth.ndim == 3:
-            raise ValueError(f"depth image {os.fspath(depth_path)!r} has {depth.shape[2]} channels; expected a single-channel image")
-        return cls.from_arrays(color, depth, _intrinsics_from_any(intrinsics) if intrinsics is not None else None, depth_scale)
+            raise ValueError(f"{source} has {depth.shape[2]} channels; expected a single-channel image")
+        frame = cls._build(color, depth, intrinsics, depth_scale, strict, source)
+        frame.source.update(color=os.path.abspath(color_path), depth=os.path.abspath(depth_path))
+        return frame
 
     @classmethod
-    def from_open3d(cls, rgbd, intrinsic=None, depth_scale: float | None = None) -> "Frame":
+    def from_open3d(cls, rgbd, intrinsic=None, depth_scale: float | None = None, *, strict: bool = False) -> "Frame":
         """From an ``open3d.geometry.RGBDImage`` or an ``open3d.t.geometry.RGBDImage``.
 
         A legacy ``RGBDImage`` already holds depth in metres (Open3D divided by its ``depth_scale``
         and zeroed everything beyond ``depth_trunc``, 3 m by default: create it with
-        ``depth_trunc=float('inf')`` to keep far pixels, or use :meth:`from_files`). A tensor
-        ``RGBDImage`` holds raw depth: integer depth is divided by ``depth_scale`` (default 1000).
-        ``intrinsic`` defaults to Open3D's PrimeSense camera (640×480, f = 525, c = (319.5, 239.5)).
+        ``depth_trunc=float('inf')`` to keep far pixels, and ``convert_rgb_to_intensity=False`` to
+        keep colour, or use :meth:`from_files`); one that looks made with those defaults is a
+        :class:`DepthScaleWarning` (``ValueError`` if ``strict``). A tensor ``RGBDImage`` holds raw
+        depth, divided by ``depth_scale`` (default 1000 for integer depth, 1 for float depth, as
+        :meth:`from_arrays`). ``intrinsic`` defaults to Open3D's PrimeSense camera (640×480,
+        f = 525, c = (319.5, 239.5)).
         """
         import open3d as o3d
 
         if isinstance(rgbd, o3d.geometry.RGBDImage):
             color, depth = np.asarray(rgbd.color), np.asarray(rgbd.depth)
-            if depth_scale is None and np.issubdtype(depth.dtype, np.floating):
-                depth_scale = 1.0
+            _check_open3d_defaults(color, depth, strict)
         elif isinstance(rgbd, o3d.t.geometry.RGBDImage):
             color = rgbd.color.as_tensor().cpu().numpy()
             depth = rgbd.depth.as_tensor().cpu().numpy()
@@ -359,8 +472,7 @@ class Frame:
             raise TypeError(f"expected an open3d RGBDImage, got {type(rgbd).__name__}")
         if color.ndim < 2 or depth.ndim < 2 or color.size == 0 or depth.size == 0:
             raise ValueError("the RGBDImage is empty")
-        intrinsics = _intrinsics_from_any(intrinsic) if intrinsic is not None else None
-        return cls.from_arrays(color, depth, intrinsics, depth_scale)
+        return cls.from_arrays(color, depth, intrinsic, depth_scale, strict=strict)
 
     def reduced(self, factor: int) -> "Frame":
         """The frame at 1/``factor`` resolution: every ``factor``-th point (depth is never averaged
@@ -378,7 +490,7 @@ class Frame:
         color = cv2.resize(padded, (ww, hh), interpolation=cv2.INTER_AREA)
         k = self.intrinsics
         intrinsics = Intrinsics(ww, hh, k.fx / factor, k.fy / factor, k.cx / factor, k.cy / factor)
-        return Frame(np.ascontiguousarray(self.xyz[::factor, ::factor]), color, intrinsics)
+        return Frame(np.ascontiguousarray(self.xyz[::factor, ::factor]), color, intrinsics, dict(self.source))
 
     def to_open3d_point_cloud(self, mask: np.ndarray | None = None):
         """The valid points (optionally only where ``mask``) as an ``open3d.geometry.PointCloud``, in row-major pixel order."""
@@ -408,34 +520,68 @@ def backproject(depth_m: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:
     return xyz
 
 
-def _intrinsics_from_any(intrinsic) -> Intrinsics:
+def _check_open3d_defaults(color: np.ndarray, depth: np.ndarray, strict: bool) -> None:
+    """Report a legacy RGBDImage made with ``create_from_color_and_depth``'s defaults: grey intensity
+    colour, and depth truncated at 3 m (the largest valid depth within 1 % below 3 m and at least
+    :data:`_TRUNCATED_INVALID_SHARE` of the pixels invalid)."""
+    found, fixes = [], []
+    if color.ndim == 2 and np.issubdtype(color.dtype, np.floating):
+        found.append("its colour is grey intensity")
+        fixes.append("convert_rgb_to_intensity=False")
+    if np.issubdtype(depth.dtype, np.floating) and depth.size:
+        valid = np.isfinite(depth) & (depth >= MIN_DEPTH_M)
+        invalid_share = 1 - valid.mean()
+        if valid.any() and invalid_share >= _TRUNCATED_INVALID_SHARE \
+                and 0.99 * _OPEN3D_DEPTH_TRUNC <= depth[valid].max() <= _OPEN3D_DEPTH_TRUNC:
+            found.append(f"its depth ends at {_OPEN3D_DEPTH_TRUNC:g} m with {invalid_share:.0%} of the pixels invalid "
+                         "(the default depth_trunc)")
+            fixes.append("depth_trunc=float('inf')")
+    if found:
+        _report(f"the Open3D RGBDImage looks made with create_from_color_and_depth's defaults: {' and '.join(found)}; "
+                f"create it with {', '.join(fixes)}", strict)
+
+
+def _is_3x3(value) -> bool:
+    try:
+        return np.shape(value) == (3, 3)
+    except ValueError:  # ragged nested lists
+        return False
+
+
+def _intrinsics_from_any(intrinsic, shape: tuple[int, int] | None = None) -> Intrinsics:
+    """:class:`Intrinsics` from what the user has; a bare 3×3 K takes its size from ``shape`` (H, W)."""
     if isinstance(intrinsic, Intrinsics):
         return intrinsic
     if isinstance(intrinsic, dict) or isinstance(intrinsic, (str, os.PathLike)):
         return read_intrinsics(intrinsic)
     if hasattr(intrinsic, "get_focal_length") and hasattr(intrinsic, "get_principal_point"):
         return Intrinsics.from_open3d(intrinsic)
+    if isinstance(intrinsic, (np.ndarray, list, tuple)) and _is_3x3(intrinsic):
+        if shape is None:
+            raise ValueError("a bare 3×3 camera matrix K has no image size: pass Intrinsics(width, height, fx, fy, cx, cy) "
+                             "or a dict with width, height and K")
+        return _from_matrix(intrinsic, shape[1], shape[0], "camera matrix K")
     raise TypeError(f"cannot use {type(intrinsic).__name__} as intrinsics")
 
 
-def as_frame(data, intrinsic=None, depth_scale: float | None = None) -> Frame:
+def as_frame(data, intrinsic=None, depth_scale: float | None = None, *, strict: bool = False) -> Frame:
     """Turn what the user has into a :class:`Frame`.
 
     ``data`` is a :class:`Frame`, an Open3D ``RGBDImage`` (legacy or tensor), or a ``(color, depth)``
     pair of arrays or of image paths. Anything else is a ``TypeError``; bad arrays, files or
-    intrinsics raise as in :meth:`Frame.from_arrays` (docs/robustness.md lists every case).
+    intrinsics raise as in :meth:`Frame.from_arrays` (docs/robustness.md lists every case), and
+    implausible depth is a :class:`DepthScaleWarning`, or a ``ValueError`` if ``strict``.
     """
     if isinstance(data, Frame):
         return data
     if isinstance(data, (tuple, list)) and len(data) == 2:
         color, depth = data
         if isinstance(color, (str, os.PathLike)) and isinstance(depth, (str, os.PathLike)):
-            return Frame.from_files(color, depth, intrinsic, depth_scale)
-        intrinsics = _intrinsics_from_any(intrinsic) if intrinsic is not None else None
-        return Frame.from_arrays(color, depth, intrinsics, depth_scale)
+            return Frame.from_files(color, depth, intrinsic, depth_scale, strict=strict)
+        return Frame.from_arrays(color, depth, intrinsic, depth_scale, strict=strict)
     type_name = type(data).__module__ + "." + type(data).__name__
     if type_name.startswith("open3d"):
-        return Frame.from_open3d(data, intrinsic, depth_scale)
+        return Frame.from_open3d(data, intrinsic, depth_scale, strict=strict)
     raise TypeError(
         f"cannot segment a {type(data).__name__}: pass an open3d RGBDImage, a (color, depth) pair or a scenecut3d.Frame"
     )

@@ -348,3 +348,76 @@ def test_the_shipped_model_is_the_default_and_geometric_is_a_choice(cli, tmp_pat
                                   read_image(cli.root / "segmented" / "labels.png"))
     assert main([*segment_args(cli, tmp_path / "g"), "--boundary-model", "geometric"]) == 0
     assert (read_image(tmp_path / "g" / "labels.png") != read_image(cli.root / "segmented" / "labels.png")).any()
+
+
+# -- metric scale ------------------------------------------------------------------------------------
+
+
+def test_version(capsys):
+    import importlib.metadata
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"scenecut3d {importlib.metadata.version('scenecut3d')}"
+
+
+@pytest.fixture(scope="module")
+def tum_frame(tmp_path_factory):
+    """A 640×480 plane 2.5 m from the camera (TUM fr2 calibration) as a TUM depth PNG (1/5000 m)."""
+    from scenecut3d.datasets.sequences import CAMERAS
+
+    k, root = CAMERAS["tum_fr2"], tmp_path_factory.mktemp("tum")
+    u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
+    n = np.array([0.2, -0.3, -1.0]) / np.linalg.norm([0.2, -0.3, -1.0])
+    depth = -2.5 / (((u - k.cx) / k.fx) * n[0] + ((v - k.cy) / k.fy) * n[1] + n[2])
+    from PIL import Image
+
+    Image.fromarray(np.round(depth * 5000).astype(np.uint16)).save(root / "depth.png")
+    Image.fromarray(np.full((k.height, k.width, 3), 128, np.uint8)).save(root / "rgb.png")
+    (root / "k.json").write_text(json.dumps({**k.to_dict(), "depth_scale": 5000}))
+    return root
+
+
+@pytest.mark.parametrize("camera", [["--camera", "tum_fr2"], ["--intrinsics", "k.json"]])
+def test_segment_takes_the_depth_scale_of_the_camera_or_intrinsics_file(tum_frame, tmp_path, capsys, camera):
+    if camera[0] == "--intrinsics":
+        camera = ["--intrinsics", str(tum_frame / "k.json")]
+    code, err = run_main(["segment", "--color", str(tum_frame / "rgb.png"), "--depth", str(tum_frame / "depth.png"),
+                          *camera, "--strict", "-o", str(tmp_path / "o")], capsys)
+    assert code == 0 and err == ""
+    planes = [s for s in json.loads((tmp_path / "o" / "segments.json").read_text())["segments"] if s["kind"] == "plane"]
+    assert len(planes) == 1 and abs(planes[0]["plane"][3] - 2.5) < 0.01  # metres: the plane is 2.5 m away
+
+
+def test_segment_warns_in_one_line_and_strict_refuses(cli, tmp_path, capsys):
+    code, err = run_main([*segment_args(cli, tmp_path / "w"), "--depth-scale", "1"], capsys)
+    assert code == 0
+    assert err.count("\n") == 1 and err.startswith("scenecut3d segment: warning: ")
+    assert "median valid depth" in err and "1000 (millimetres" in err and "--depth-scale" in err
+    code, err = run_main([*segment_args(cli, tmp_path / "s"), "--depth-scale", "1", "--strict"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "error" in err and "median valid depth" in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_segment_warns_about_8_bit_depth(cli, tmp_path, capsys):
+    from PIL import Image
+
+    depth8 = tmp_path / "depth8.png"
+    Image.fromarray((read_image(cli.inputs["depth"]) // 256).astype(np.uint8)).save(depth8)
+    code, err = run_main([*segment_args(cli, tmp_path / "o", depth=str(depth8)), "--strict"], capsys)
+    assert code == 2 and "depth8.png' is 8-bit" in err and "16-bit" in err
+
+
+def test_batch_warns_per_frame_and_strict_fails_the_frame(cli, small_scene, tmp_path, capsys):
+    dataset = tmp_path / "ds"
+    write_scene(small_scene, dataset, "a")
+    code, err = run_main(["batch", str(dataset), "-o", str(tmp_path / "w"), "--depth-scale", "1"], capsys)
+    assert code == 0
+    assert [line for line in err.splitlines() if "warning" in line] == [
+        line for line in err.splitlines() if line.startswith("scenecut3d batch: warning: ") and "a_depth.png" in line]
+    assert "scenecut3d batch: warning: " in err
+    code, err = run_main(["batch", str(dataset), "-o", str(tmp_path / "s"), "--depth-scale", "1", "--strict"], capsys)
+    assert code == 3 and "frame a failed" in err and "median valid depth" in err
+    summary = json.loads((tmp_path / "s" / "batch_summary.json").read_text())
+    assert "median valid depth" in json.dumps(summary)

@@ -354,3 +354,60 @@ def test_load_dataset_specs():
     for bad in ("synthetic:9-3", "synthetic:a", "nosuch:thing", "nyu:"):
         with pytest.raises(ValueError):
             load_dataset(bad)
+
+
+# -- the depth-scale order: argument, sidecar, intrinsics file, camera, default ----------------------
+
+
+def test_single_frame_depth_scale_order(tmp_path):
+    from scenecut3d.datasets.sequences import CAMERAS, frame_camera
+
+    k = CAMERAS["tum_fr2"]
+    (tmp_path / "k.json").write_text(json.dumps({**k.to_dict(), "depth_scale": 4000}))
+    (tmp_path / "plain.json").write_text(json.dumps(k.to_dict()))
+    assert frame_camera(camera="tum_fr2") == (k, 5000.0)
+    assert frame_camera(camera="primesense") == (CAMERAS["primesense"], 1000.0)
+    assert frame_camera(tmp_path / "k.json") == (k, 4000.0)
+    assert frame_camera({**k.to_dict(), "depth_scale": 4000}) == (k, 4000.0)
+    assert frame_camera(tmp_path / "plain.json") == (k, 1000.0)
+    assert frame_camera(tmp_path / "k.json", depth_scale=2.0) == (k, 2.0)
+    assert frame_camera(camera="tum_fr2", depth_scale=1000) == (k, 1000.0)
+    with pytest.raises(ValueError, match=r"depth_scale must be a positive number, got -1.0 \(.*k.json\)"):
+        (tmp_path / "k.json").write_text(json.dumps({**k.to_dict(), "depth_scale": -1}))
+        frame_camera(tmp_path / "k.json")
+
+
+def test_dataset_depth_scale_order(tmp_path, small_scene):
+    from scenecut3d.datasets.sequences import CAMERAS
+
+    root = tmp_path / "frames"
+    write_subfolders(root, small_scene, depth_scale=2000.0)  # intrinsics.json: depth_scale 2000
+    own = tmp_path / "own.json"
+    own.write_text(json.dumps({**small_scene.intrinsics.to_dict(), "depth_scale": 4000}))
+    assert read_folder(root)[0].depth_scale == 2000.0
+    assert read_folder(root, intrinsics=own)[0].depth_scale == 4000.0  # the given file's, not the folder's
+    assert read_folder(root, intrinsics=own, depth_scale=3.0)[0].depth_scale == 3.0
+    assert read_folder(root, camera="tum_fr2")[0].depth_scale == 2000.0  # the intrinsics file before the camera
+    (root / "intrinsics.json").write_text(json.dumps(small_scene.intrinsics.to_dict()))
+    assert read_folder(root, intrinsics=small_scene.intrinsics)[0].depth_scale == 1000.0
+    flat = tmp_path / "flat"
+    write_scene(small_scene, flat, "a")  # its sidecar says 1000
+    (flat / "b.json").write_text(json.dumps({"intrinsics": small_scene.intrinsics.to_dict()}))
+    for name in ("color", "depth"):
+        (flat / f"b_{name}.png").write_bytes((flat / f"a_{name}.png").read_bytes())
+    a, b = read_folder(flat, intrinsics=own)
+    assert (a.depth_scale, b.depth_scale) == (1000.0, 4000.0)  # the sidecar before the intrinsics file
+    a, b = read_folder(flat, camera="tum_fr2")
+    assert (a.depth_scale, b.depth_scale) == (1000.0, 5000.0)  # the camera's when nothing else says
+    assert b.intrinsics == small_scene.intrinsics != CAMERAS["tum_fr2"]  # the sidecar's camera
+
+
+def test_frame_ref_strict(tmp_path, small_scene):
+    from scenecut3d import DepthScaleWarning
+
+    write_scene(small_scene, tmp_path, "a")
+    ref = read_folder(tmp_path, depth_scale=1)[0]
+    with pytest.warns(DepthScaleWarning, match="a_depth.png.*median valid depth"):
+        ref.frame()
+    with pytest.raises(ValueError, match="a_depth.png.*median valid depth"):
+        ref.frame(strict=True)

@@ -5,6 +5,7 @@ import open3d as o3d
 import pytest
 from PIL import Image
 
+from scenecut3d import DepthScaleWarning
 from scenecut3d.frame import Frame, Intrinsics, as_frame, read_intrinsics
 
 K = Intrinsics(640, 480, 525.0, 525.0, 319.5, 239.5)
@@ -144,3 +145,125 @@ def test_unreadable_files_are_value_errors(tmp_path):
         read_intrinsics(tmp_path / "k.json")
     with pytest.raises(ValueError, match="single-channel"):
         Frame.from_files(tmp_path / "c.png", tmp_path / "c.png", K)
+
+
+# -- metric scale: implausible depth warns, and is refused with strict -------------------------------
+
+
+def test_depth_scale_warning_is_exported():
+    import scenecut3d
+
+    assert issubclass(scenecut3d.DepthScaleWarning, UserWarning)
+
+
+def sparse_depth():
+    depth = np.zeros((480, 640), np.uint16)
+    depth[::10, ::10] = 2000  # 1 % valid
+    return depth
+
+
+@pytest.mark.parametrize(("depth", "scale", "needles"), [
+    (lambda: np.round(plane_depth() * 1000).astype(np.uint16), 1, ["median valid depth", "1000 (millimetres", "depth_scale="]),
+    (lambda: np.round(plane_depth() * 1000).astype(np.uint16), 50000, ["median valid depth", "1000 (millimetres"]),
+    (lambda: plane_depth().astype(np.float32), 1000, ["1 (metres", "--depth-scale"]),
+    (lambda: np.full((480, 640), 40, np.uint8), None, ["8-bit", "16-bit or float"]),
+    (sparse_depth, None, ["1.0% of the pixels have valid depth"]),
+])
+def test_implausible_depth_warns_and_strict_refuses(depth, scale, needles):
+    with pytest.warns(DepthScaleWarning) as caught:
+        Frame.from_arrays(colour(), depth(), K, depth_scale=scale)
+    assert len(caught) == 1
+    for needle in needles:
+        assert needle in str(caught[0].message)
+    assert caught[0].filename == __file__  # points at the caller
+    with pytest.raises(ValueError, match=needles[0].replace("(", r"\(")):
+        Frame.from_arrays(colour(), depth(), K, depth_scale=scale, strict=True)
+
+
+def test_plausible_depth_does_not_warn(recwarn):
+    depth = plane_depth()
+    Frame.from_arrays(colour(), np.round(depth * 1000).astype(np.uint16), K, strict=True)
+    Frame.from_arrays(colour(), np.round(depth * 5000).astype(np.uint16), K, depth_scale=5000, strict=True)
+    near = np.full((480, 640), 0.3)
+    near[:, :200] = 0  # a near table top with holes
+    Frame.from_arrays(colour(), near, K, strict=True)
+    assert not recwarn.list
+
+
+def test_float_depth_with_a_depth_scale_is_divided():
+    depth = plane_depth()
+    metres = Frame.from_arrays(colour(), depth.astype(np.float32), K)
+    millimetres = Frame.from_arrays(colour(), (depth * 1000).astype(np.float32), K, depth_scale=1000)
+    np.testing.assert_allclose(millimetres.depth, metres.depth, rtol=1e-6)
+
+
+def test_from_files_names_the_depth_file(tmp_path):
+    Image.fromarray(colour()).save(tmp_path / "c.png")
+    Image.fromarray(np.full((480, 640), 40, np.uint8)).save(tmp_path / "d8.png")
+    with pytest.warns(DepthScaleWarning, match="d8.png' is 8-bit"):
+        Frame.from_files(tmp_path / "c.png", tmp_path / "d8.png", K)
+    with pytest.raises(ValueError, match="d8.png' is 8-bit"):
+        Frame.from_files(tmp_path / "c.png", tmp_path / "d8.png", K, strict=True)
+
+
+def open3d_rgbd(depth_m, **options):
+    return o3d.geometry.RGBDImage.create_from_color_and_depth(
+        o3d.geometry.Image(colour()), o3d.geometry.Image(np.round(depth_m * 1000).astype(np.uint16)), **options)
+
+
+def test_open3d_defaults_warn_naming_the_fix():
+    rgbd = open3d_rgbd(plane_depth() * 1.25)  # depth_trunc=3.0, convert_rgb_to_intensity=True
+    assert (np.asarray(rgbd.depth) == 0).mean() > 0.5  # a room's far half is gone
+    with pytest.warns(DepthScaleWarning) as caught:
+        frame = Frame.from_open3d(rgbd, K.to_open3d())
+    message = str(caught[0].message)
+    assert "depth_trunc=float('inf')" in message and "convert_rgb_to_intensity=False" in message
+    assert frame.valid.mean() < 0.5
+    with pytest.raises(ValueError, match="depth_trunc"):
+        Frame.from_open3d(rgbd, K.to_open3d(), strict=True)
+
+
+def test_open3d_without_truncation_or_with_a_near_scene_does_not_warn(recwarn):
+    full = Frame.from_open3d(open3d_rgbd(plane_depth(), depth_trunc=float("inf"), convert_rgb_to_intensity=False),
+                             K.to_open3d(), strict=True)
+    assert full.valid.all()
+    near = plane_depth() * (2.5 / plane_depth().max())  # everything nearer than 3 m: nothing truncated
+    near[:, :320] = 0
+    Frame.from_open3d(open3d_rgbd(near, convert_rgb_to_intensity=False), K.to_open3d(), strict=True)
+    assert not recwarn.list
+
+
+# -- intrinsics layouts --------------------------------------------------------------------------------
+
+
+def test_open3d_pinhole_camera_parameters_json(tmp_path):
+    params = o3d.camera.PinholeCameraParameters()
+    params.intrinsic = o3d.camera.PinholeCameraIntrinsic(1280, 720, 900.0, 901.0, 640.5, 360.25)
+    params.extrinsic = np.eye(4)
+    o3d.io.write_pinhole_camera_parameters(str(tmp_path / "params.json"), params)
+    assert "extrinsic" in json.loads((tmp_path / "params.json").read_text())
+    assert read_intrinsics(tmp_path / "params.json") == Intrinsics(1280, 720, 900.0, 901.0, 640.5, 360.25)
+
+
+@pytest.mark.parametrize("key", ["K", "k"])
+def test_ros_camera_info(key):
+    info = {"width": 640, "height": 480, key: [525.0, 0, 319.5, 0, 525.0, 239.5, 0, 0, 1], "D": [0.0] * 5}
+    assert read_intrinsics(info) == K
+
+
+@pytest.mark.parametrize("matrix", [K.matrix, K.matrix.tolist()])
+def test_bare_camera_matrix_takes_the_image_size(matrix):
+    depth = np.round(plane_depth() * 1000).astype(np.uint16)
+    np.testing.assert_array_equal(as_frame((colour(), depth), matrix).xyz, Frame.from_arrays(colour(), depth, K).xyz)
+
+
+@pytest.mark.parametrize(("make", "match"), [
+    (lambda: read_intrinsics({"width": 640, "height": 480, "K": [525.0, 1.0, 319.5, 0, 525.0, 239.5, 0, 0, 1]}), "no skew"),
+    (lambda: read_intrinsics({"width": 640, "height": 480, "intrinsic_matrix": K.matrix.ravel().tolist()}),
+     "column-major"),  # row-major numbers where Open3D writes column-major
+    (lambda: read_intrinsics({"height": 480, "K": K.matrix.ravel().tolist()}), "missing intrinsics field 'width'"),
+    (lambda: Frame.from_arrays(colour(), np.ones((480, 641), np.uint16), K), "registered to colour"),
+])
+def test_bad_camera_matrices_and_unregistered_depth(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()

@@ -45,8 +45,17 @@ The intrinsics of a frame are, in this order of precedence:
 6. Open3D's default, :meth:`scenecut3d.Intrinsics.primesense`, for 640×480 frames; a frame of
    another size is a ``ValueError`` ("no camera") when the dataset is read.
 
-The depth scale (raw units per metre) is the ``depth_scale`` argument, else the sidecar's
-``"depth_scale"``, else ``intrinsics.json``'s ``"depth_scale"``, else 1000 (TUM: 5000).
+The depth scale (raw units per metre) of a frame is the first of (:func:`frame_camera` and the
+CLI's ``segment`` use the same order, without the sidecar and the dataset folder):
+
+1. the ``depth_scale`` argument (the CLI's ``--depth-scale``);
+2. the ``"depth_scale"`` of the frame's ``{stem}.json`` sidecar;
+3. the ``"depth_scale"`` of the intrinsics file: the ``intrinsics`` argument's JSON (or dict),
+   else ``intrinsics.json`` in the dataset folder;
+4. the camera's, :data:`CAMERA_DEPTH_SCALES`: of the ``camera`` argument, else (TUM) of the
+   sensor named in the folder name — 5000 for TUM's cameras, 1000 for PrimeSense;
+5. the layout's default: 5000 for a TUM sequence, else :data:`DEFAULT_DEPTH_SCALE` (1000, millimetres).
+
 TUM's freiburg1 and freiburg2 images are distorted; no undistortion is done.
 """
 
@@ -60,11 +69,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..frame import Frame, Intrinsics, read_intrinsics, read_json_object
+from ..frame import Frame, Intrinsics, _intrinsics_from_any, _parse_intrinsics, read_intrinsics, read_json_object
 from .folder import read_ground_truth, read_kinds
 
-__all__ = ["CAMERAS", "FrameRef", "Sequence", "open_dataset", "read_folder", "read_tum", "read_icl",
-           "read_trajectory_log", "associate", "camera_intrinsics"]
+__all__ = ["CAMERAS", "CAMERA_DEPTH_SCALES", "DEFAULT_DEPTH_SCALE", "FrameRef", "Sequence", "open_dataset",
+           "read_folder", "read_tum", "read_icl", "read_trajectory_log", "associate", "camera_intrinsics", "frame_camera"]
 
 # Published calibrations (TUM RGB-D "file formats" page: ROS default, fr1, fr2, fr3 colour cameras).
 CAMERAS = {
@@ -73,6 +82,11 @@ CAMERAS = {
     "tum_fr2": Intrinsics(640, 480, 520.9, 521.0, 325.1, 249.7),
     "tum_fr3": Intrinsics(640, 480, 535.4, 539.2, 320.1, 247.6),
 }
+#: Raw depth units per metre of each camera of :data:`CAMERAS`: TUM's PNGs are 1/5000 m, PrimeSense's millimetres.
+CAMERA_DEPTH_SCALES = {"primesense": 1000.0, "tum_fr1": 5000.0, "tum_fr2": 5000.0, "tum_fr3": 5000.0}
+#: Depth scale when nothing gives one: millimetres (NYU, Kinect, RealSense).
+DEFAULT_DEPTH_SCALE = 1000.0
+_TUM_DEPTH_SCALE = 5000.0
 
 _IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg")
 _COLOR_DIRS = ("rgb", "color", "colour", "image", "images")
@@ -135,9 +149,12 @@ class FrameRef:
         """``"<dataset>/<name>"``, unique across datasets (as ``"nyu/0001"``, ``"synthetic/1000"``)."""
         return f"{self.dataset}/{self.name}"
 
-    def frame(self) -> Frame:
-        """Read the images into a :class:`~scenecut3d.Frame` (``ValueError`` naming the file if one is unreadable)."""
-        return Frame.from_files(self.color, self.depth, self.intrinsics, self.depth_scale)
+    def frame(self, strict: bool = False) -> Frame:
+        """Read the images into a :class:`~scenecut3d.Frame` (``ValueError`` naming the file if one is unreadable).
+
+        Implausible depth is a :class:`~scenecut3d.DepthScaleWarning`, or a ``ValueError`` if ``strict``.
+        """
+        return Frame.from_files(self.color, self.depth, self.intrinsics, self.depth_scale, strict=strict)
 
     def ground_truth(self) -> np.ndarray | None:
         """(H, W) int32 instance labels, 0 = void; None when the frame has none."""
@@ -192,14 +209,16 @@ def _natural_key(name: str):
     return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)]
 
 
-def _as_intrinsics(intrinsics) -> Intrinsics | None:
-    if intrinsics is None or isinstance(intrinsics, Intrinsics):
-        return intrinsics
+def _as_intrinsics(intrinsics) -> tuple[Intrinsics | None, float | None]:
+    """The intrinsics argument as :class:`Intrinsics`, and the ``depth_scale`` of its JSON file or dict."""
+    if intrinsics is None:
+        return None, None
     if isinstance(intrinsics, (dict, str, os.PathLike)):
-        return read_intrinsics(intrinsics)
-    if hasattr(intrinsics, "get_focal_length") and hasattr(intrinsics, "get_principal_point"):
-        return Intrinsics.from_open3d(intrinsics)
-    raise TypeError(f"cannot use {type(intrinsics).__name__} as intrinsics")
+        source = "intrinsics dict" if isinstance(intrinsics, dict) else os.fspath(intrinsics)
+        data = intrinsics if isinstance(intrinsics, dict) else read_json_object(source, "intrinsics file")
+        scale = data.get("depth_scale")
+        return _parse_intrinsics(data, source), None if scale is None else _check_scale(scale, source)
+    return _intrinsics_from_any(intrinsics), None
 
 
 def _check_scale(scale, source: str) -> float:
@@ -220,37 +239,58 @@ def _intrinsics_in(data: dict, path: Path, what: str) -> Intrinsics:
 
 
 class _Camera:
-    """Resolves each frame's intrinsics and depth scale in the documented order of precedence."""
+    """Resolves each frame's intrinsics and depth scale in the documented order of precedence.
 
-    def __init__(self, root: Path, intrinsics, camera: str | None, depth_scale, default_scale: float):
+    ``root`` None (a single frame) has no ``intrinsics.json``; ``camera`` None with ``fallback``
+    (a TUM sequence's sensor from its folder name) uses ``fallback`` as the camera.
+    """
+
+    def __init__(self, root: Path | None, intrinsics, camera: str | None, depth_scale, default_scale: float,
+                 fallback: str | None = None):
         if intrinsics is not None and camera is not None:
             raise ValueError("give intrinsics or a camera name, not both")
-        self.root = root
-        self.intrinsics = _as_intrinsics(intrinsics)
+        self.intrinsics, self.file_scale = _as_intrinsics(intrinsics)
+        camera = camera if camera is not None else fallback
         self.camera = camera_intrinsics(camera) if camera is not None else None
+        self.camera_scale = CAMERA_DEPTH_SCALES[camera] if camera is not None else None
         self.depth_scale = None if depth_scale is None else _check_scale(depth_scale, "argument")
         self.default_scale = default_scale
-        self.folder_intrinsics, self.folder_scale = None, None
-        path = root / "intrinsics.json"
-        if path.is_file() and (self.intrinsics is None or self.depth_scale is None):
+        self.folder_intrinsics = None
+        path = root / "intrinsics.json" if root is not None else None
+        if path is not None and path.is_file() and (self.intrinsics is None or self.file_scale is None):
             data = read_json_object(path, "intrinsics file")
             if self.intrinsics is None:
                 self.folder_intrinsics = _intrinsics_in(data, path, "intrinsics file")
-            if data.get("depth_scale") is not None:
-                self.folder_scale = _check_scale(data["depth_scale"], os.fspath(path))
+            if self.file_scale is None and data.get("depth_scale") is not None:
+                self.file_scale = _check_scale(data["depth_scale"], os.fspath(path))
 
     def __call__(self, meta: dict, sidecar: Path | None) -> tuple[Intrinsics | None, float]:
         intrinsics = self.intrinsics
         if intrinsics is None and meta.get("intrinsics") is not None:
             intrinsics = _intrinsics_in(meta["intrinsics"], sidecar, "sidecar")
         intrinsics = intrinsics or self.folder_intrinsics or self.camera
-        if self.depth_scale is not None:
-            scale = self.depth_scale
-        elif meta.get("depth_scale") is not None:
-            scale = _check_scale(meta["depth_scale"], os.fspath(sidecar))
-        else:
-            scale = self.folder_scale if self.folder_scale is not None else self.default_scale
+        sidecar_scale = None if meta.get("depth_scale") is None else _check_scale(meta["depth_scale"], os.fspath(sidecar))
+        # the depth-scale order of the module documentation
+        scale = next(s for s in (self.depth_scale, sidecar_scale, self.file_scale, self.camera_scale, self.default_scale)
+                     if s is not None)
         return intrinsics, scale
+
+
+def frame_camera(intrinsics=None, camera: str | None = None, depth_scale: float | None = None
+                 ) -> tuple[Intrinsics | None, float]:
+    """The intrinsics (None: none given) and depth scale of a single frame, in the module's order.
+
+    Parameters
+    ----------
+    intrinsics : Intrinsics, dict, JSON path or open3d PinholeCameraIntrinsic, optional
+        A JSON file's or dict's ``"depth_scale"`` is the depth scale unless ``depth_scale`` is given.
+    camera : str, optional
+        A name from :data:`CAMERAS` (not together with ``intrinsics``); its depth scale is
+        :data:`CAMERA_DEPTH_SCALES`'s.
+    depth_scale : float, optional
+        Raw depth units per metre; default as above, else :data:`DEFAULT_DEPTH_SCALE`.
+    """
+    return _Camera(None, intrinsics, camera, depth_scale, DEFAULT_DEPTH_SCALE)({}, None)
 
 
 def _check_root(path) -> Path:
@@ -364,7 +404,8 @@ def read_folder(path, *, intrinsics=None, camera: str | None = None, depth_scale
         A name from :data:`CAMERAS`, used for frames without a sidecar or ``intrinsics.json``
         camera (not together with ``intrinsics``).
     depth_scale : float, optional
-        Raw depth units per metre (default: the sidecar's, else ``intrinsics.json``'s, else 1000).
+        Raw depth units per metre (default: the sidecar's, else the intrinsics file's, else the
+        camera's, else 1000; see the module documentation).
     with_gt : bool
         Keep only the frames that have a ground-truth image.
 
@@ -381,7 +422,7 @@ def read_folder(path, *, intrinsics=None, camera: str | None = None, depth_scale
         or a frame that is not 640×480 has no camera.
     """
     root = _check_root(path)
-    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, 1000.0))
+    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, DEFAULT_DEPTH_SCALE))
     if (root / "trajectory.log").is_file():
         frames = _with_trajectory(frames, root)
     if with_gt:
@@ -400,7 +441,7 @@ def read_icl(path, *, intrinsics=None, camera: str | None = None, depth_scale: f
         raise ValueError(f"dataset {os.fspath(root)!r}: an ICL-NUIM folder needs rgb/ (or image/) and depth/ subfolders")
     if not (root / "trajectory.log").is_file():
         raise ValueError(f"dataset {os.fspath(root)!r}: no trajectory.log")
-    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, 1000.0))
+    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, DEFAULT_DEPTH_SCALE))
     return Sequence(root, "icl", _with_trajectory(frames, root))
 
 
@@ -503,9 +544,10 @@ def _quaternion_pose(values) -> np.ndarray:
     return pose
 
 
-def _tum_camera(root: Path) -> Intrinsics | None:
+def _tum_camera(root: Path) -> str | None:
+    """The name of the TUM camera in a sequence's folder name (``rgbd_dataset_freiburg1_xyz`` → ``tum_fr1``)."""
     match = re.search(r"freiburg([123])", root.resolve().name)
-    return CAMERAS[f"tum_fr{match.group(1)}"] if match else None
+    return f"tum_fr{match.group(1)}" if match else None
 
 
 def read_tum(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None,
@@ -520,7 +562,8 @@ def read_tum(path, *, intrinsics=None, camera: str | None = None, depth_scale: f
         ``camera``, else the calibration of the sensor in the folder name
         (``rgbd_dataset_freiburg1_xyz`` → ``tum_fr1``).
     depth_scale : float, optional
-        Raw depth units per metre (default: ``intrinsics.json``'s, else 5000, TUM's).
+        Raw depth units per metre (default: the intrinsics file's, else the camera's, else 5000,
+        TUM's; see the module documentation).
     max_difference : float
         Largest time difference (s) between an associated colour and depth image, and between
         a colour image and its ground-truth pose.
@@ -535,8 +578,7 @@ def read_tum(path, *, intrinsics=None, camera: str | None = None, depth_scale: f
     for name in ("rgb.txt", "depth.txt"):
         if not (root / name).is_file():
             raise ValueError(f"dataset {os.fspath(root)!r}: a TUM sequence needs {name}")
-    intr, scale = _Camera(root, intrinsics, camera, depth_scale, 5000.0)({}, None)
-    intr = intr or _tum_camera(root)
+    intr, scale = _Camera(root, intrinsics, camera, depth_scale, _TUM_DEPTH_SCALE, _tum_camera(root))({}, None)
     if intr is None:
         raise ValueError(f"dataset {os.fspath(root)!r}: cannot tell the TUM camera from the folder name; "
                          f"give intrinsics or a camera ({', '.join(c for c in CAMERAS if c.startswith('tum'))})")
