@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from scipy import ndimage as ndi
 
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
@@ -19,7 +20,15 @@ from .frame import Frame
 from .hierarchy import Hierarchy
 from .treecut import Cut
 
-__all__ = ["Segment", "Segmentation", "SegmentClouds", "assemble_segmentation"]
+__all__ = ["Segment", "Segmentation", "SegmentClouds", "OrientedBox", "COORDINATES", "assemble_segmentation"]
+
+# What segments.json and the GLB extras say about the quantities they hold.
+COORDINATES = {
+    "frame": "camera", "units": "m", "x": "right", "y": "down", "z": "forward",
+    "plane": "a x + b y + c z + d = 0, unit normal (a, b, c) toward the camera (d > 0)",
+    "box_2d": "[x0, y0, x1, y1] pixel columns x and rows y, x1 and y1 exclusive: labels[y0:y1, x0:x1]",
+    "oriented_box": "points p = center + rotation @ q with |q_i| <= extent_i / 2; rotation's columns are the box axes",
+}
 
 
 @dataclass(eq=False)
@@ -45,6 +54,17 @@ class Segment:
         For planes, the area of the visible surface in m².
     nodes : (k,) int64
         The hierarchy nodes that make up the segment.
+    centroid : (3,) float64 or None
+        Mean of its valid points (camera frame, metres).
+    bounds : (2, 3) float64 or None
+        Axis-aligned box of its valid points: ``bounds[0]`` the minimum, ``bounds[1]`` the maximum corner.
+    box_2d : (4,) int64 or None
+        ``(x0, y0, x1, y1)``: the columns ``x0 <= u < x1`` and rows ``y0 <= v < y1`` that hold all its
+        pixels (ends exclusive, so ``labels[y0:y1, x0:x1]`` is the box).
+    rms : float or None
+        For planes, the root-mean-square distance of its points to :attr:`plane`, in metres.
+
+    The last four are None for a segment built by hand without them.
     """
 
     id: int
@@ -55,18 +75,48 @@ class Segment:
     plane: np.ndarray | None
     area: float | None
     nodes: np.ndarray
+    centroid: np.ndarray | None = None
+    bounds: np.ndarray | None = None
+    box_2d: np.ndarray | None = None
+    rms: float | None = None
 
     @property
     def point_count(self) -> int:
         return int(len(self.indices))
 
+    def __repr__(self) -> str:
+        extra = f", area={self.area:.3g} m²" if self.kind == "plane" and self.area is not None else ""
+        return f"Segment(id={self.id}, {self.kind}, {self.pixel_count} pixels, {self.point_count} points{extra})"
+
     def to_dict(self) -> dict:
+        """Its statistics as JSON-ready values (no per-point data); see :data:`COORDINATES` for the conventions.
+
+        :meth:`Segmentation.to_dict` adds ``oriented_box``, which needs the frame's points.
+        """
         out = {"id": self.id, "kind": self.kind, "pixel_count": self.pixel_count, "point_count": self.point_count,
-               "color": [int(c) for c in self.color]}
+               "color": [int(c) for c in self.color], "centroid_m": _list(self.centroid),
+               "box_2d": _list(self.box_2d, int),
+               "bounds_m": None if self.bounds is None else {"min": _list(self.bounds[0]), "max": _list(self.bounds[1])}}
         if self.kind == "plane":
             out["plane"] = [float(v) for v in self.plane]
             out["area_m2"] = float(self.area)
+            out["rms_m"] = None if self.rms is None else float(self.rms)
         return out
+
+
+class OrientedBox(NamedTuple):
+    """A box around a segment's points: ``p = center + rotation @ q`` with ``|q_i| <= extent_i / 2``."""
+
+    center: np.ndarray
+    extent: np.ndarray
+    rotation: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"center": _list(self.center), "extent": _list(self.extent), "rotation": self.rotation.tolist()}
+
+
+def _list(values, cast=float):
+    return None if values is None else [cast(v) for v in values]
 
 
 @dataclass(eq=False)
@@ -76,7 +126,9 @@ class Segmentation:
     Attributes
     ----------
     labels : (H, W) int32
-        Segment id of every pixel, aligned with the input images; 0 only where nothing could be assigned.
+        Segment id of every pixel, aligned with the input images; 0 only where nothing could be
+        assigned. No segment is without a valid point: the pixels of a region of the cut that has
+        none join the nearest segments (see :func:`assemble_segmentation`).
     segments : list of Segment
         Planes first, then objects, each group by decreasing size; ``segments[i].id == i + 1``.
     frame : Frame
@@ -87,6 +139,8 @@ class Segmentation:
     cut : Cut
     timings : dict of str to float
         Seconds spent in each stage.
+    config : SceneCutConfig or None
+        The parameters that made it (with the boundary detector's ``objectness_scale`` filled in).
     """
 
     labels: np.ndarray
@@ -98,9 +152,19 @@ class Segmentation:
     scores: NodeScores
     cut: Cut
     timings: dict = field(default_factory=dict)
+    config: SceneCutConfig | None = None
 
     def __len__(self) -> int:
         return len(self.segments)
+
+    @property
+    def source(self) -> dict:
+        """What the frame was made from (:attr:`Frame.source`): depth scale and image files, when known."""
+        return self.frame.source
+
+    def __repr__(self) -> str:
+        h, w = self.labels.shape
+        return f"Segmentation({w}×{h}, {len(self.planes)} planes, {len(self.objects)} objects)"
 
     def __getitem__(self, segment_id: int) -> Segment:
         if isinstance(segment_id, (bool, np.bool_)):
@@ -162,11 +226,76 @@ class Segmentation:
         return np.clip(out, 0, 255).astype(np.uint8)
 
     def to_dict(self) -> dict:
-        """A JSON-ready summary: image size, intrinsics, timings and every segment's statistics."""
+        """A JSON-ready summary (``segments.json``): how it was made and every segment's statistics.
+
+        Returns
+        -------
+        dict
+            ``coordinates`` (:data:`COORDINATES`: camera frame, metres, the conventions of the
+            fields below), ``scenecut3d_version``, ``width``, ``height``, ``intrinsics``,
+            ``depth_scale`` (the raw units per metre the depth was divided by; None for a
+            :class:`Frame` built from points), ``source`` (``color`` and ``depth``
+            paths when known), ``config`` (:class:`SceneCutConfig` fields, None when unknown),
+            ``n_planes``, ``n_objects``, ``timings_s`` and ``segments``:
+            every :meth:`Segment.to_dict` with its ``oriented_box`` (:meth:`oriented_boxes`).
+        """
         h, w = self.labels.shape
-        return {"width": w, "height": h, "intrinsics": self.frame.intrinsics.to_dict(),
-                "n_planes": len(self.planes), "n_objects": len(self.objects),
-                "timings_s": dict(self.timings), "segments": [s.to_dict() for s in self.segments]}
+        boxes = self.oriented_boxes()
+        source = {k: v for k, v in self.source.items() if k != "depth_scale"}
+        return {"coordinates": dict(COORDINATES), "scenecut3d_version": _version(), "width": w, "height": h,
+                "intrinsics": self.frame.intrinsics.to_dict(), "depth_scale": self.source.get("depth_scale"),
+                "source": source, "config": None if self.config is None else self.config.to_dict(),
+                "n_planes": len(self.planes), "n_objects": len(self.objects), "timings_s": dict(self.timings),
+                "segments": [{**s.to_dict(), "oriented_box": None if s.id not in boxes else boxes[s.id].to_dict()}
+                             for s in self.segments]}
+
+    def oriented_boxes(self, kind: str | None = None) -> dict:
+        """An oriented box around each segment's valid points.
+
+        Points that span three dimensions get Open3D's ``OrientedBoundingBox.create_from_points``:
+        aligned with the principal axes of their convex hull (fast; not the minimum-volume box).
+        Flat ones (a plane seen without noise, a patch at one quantised depth), whose hull Qhull
+        cannot build in 3-D, get the minimum-area rectangle in their plane (trimesh's
+        ``bounds.oriented_bounds_2D``), of zero thickness; collinear ones their axis-aligned box,
+        with the identity rotation.
+
+        Parameters
+        ----------
+        kind : {"plane", "object"}, optional
+            Only segments of this kind; all segments by default.
+
+        Returns
+        -------
+        dict of int to OrientedBox
+            Keyed by segment id, in camera coordinates (metres); segments without valid points are left out.
+        """
+        import open3d as o3d
+        import trimesh
+
+        xyz = self.frame.xyz.reshape(-1, 3)
+        out = {}
+        for s in self._of_kind(kind):
+            if not s.point_count:
+                continue
+            points = xyz[s.indices].astype(np.float64)
+            mean = points.mean(axis=0)
+            _, spread, axes = np.linalg.svd(points - mean, full_matrices=False)
+            # float32 points of a flat surface keep a relative thickness of ~1e-7 from rounding
+            rank = int(np.count_nonzero(spread > _FLAT_SPREAD * spread[0]))
+            if rank == 3:
+                box = o3d.geometry.OrientedBoundingBox.create_from_points(o3d.utility.Vector3dVector(points))
+                out[s.id] = OrientedBox(np.asarray(box.center), np.asarray(box.extent), np.asarray(box.R))
+            elif rank == 2:
+                # The minimum-area rectangle of the points in their plane (spanned by axes[0], axes[1]).
+                to_origin, size = trimesh.bounds.oriented_bounds_2D((points - mean) @ axes[:2].T)
+                pose = np.linalg.inv(to_origin)
+                first, second = (axes[:2].T @ pose[:2, :2]).T  # the box axes in 3-D
+                out[s.id] = OrientedBox(mean + axes[:2].T @ pose[:2, 2], np.array([size[0], size[1], 0.0]),
+                                        np.column_stack([first, second, np.cross(first, second)]))
+            else:
+                lo, hi = points.min(axis=0), points.max(axis=0)
+                out[s.id] = OrientedBox((lo + hi) / 2, hi - lo, np.eye(3))
+        return out
 
     def point_clouds(self, kind: str | None = None) -> "SegmentClouds":
         """One coloured ``open3d.geometry.PointCloud`` per segment, in camera coordinates (metres).
@@ -200,13 +329,14 @@ class Segmentation:
     def plane_meshes(self) -> dict:
         """One ``trimesh.Trimesh`` per planar segment, lying on its fitted plane.
 
-        Every pixel of the segment (in :attr:`labels`, with or without depth) becomes the vertex
-        where its ray ``((u - cx) / fx, (v - cy) / fy, 1)`` meets :attr:`Segment.plane`, coloured
-        with the pixel's colour. Grid cells with all four corners in the segment become two
-        triangles, cells with three corners one, so what occludes the plane stays a hole. Pixels
-        whose ray meets the plane behind the camera, at a grazing angle, or more than 1.25 times
-        beyond the segment's farthest measured point (depthless pixels near the horizon) are left
-        out. Triangles face the camera (their normals agree with the plane's).
+        Every pixel of the segment with a valid point becomes the vertex where its ray
+        ``((u - cx) / fx, (v - cy) / fy, 1)`` meets :attr:`Segment.plane`, coloured with the pixel's
+        colour. Grid cells with all four corners such pixels become two triangles, cells with three
+        corners one, so what occludes the plane and where it has no depth stay holes: the mesh
+        covers what was measured, as :attr:`Segment.area` does (less half a pixel along its
+        borders), and reaches no farther than the segment's points. Pixels whose ray meets the plane
+        behind the camera or at a grazing angle are left out. Triangles face the camera (their
+        normals agree with the plane's).
 
         Returns
         -------
@@ -217,24 +347,19 @@ class Segmentation:
         k = self.frame.intrinsics
         h, w = self.labels.shape
         planes = np.zeros((len(self.segments) + 1, 4))
-        far = np.zeros(len(self.segments) + 1)
-        depth = self.frame.depth.ravel()
         for s in self.planes:
             planes[s.id] = s.plane
-            if s.point_count:
-                far[s.id] = _PLANE_MESH_REACH * float(np.max(depth[s.indices]))
         rays = np.empty((h, w, 3))
         rays[:, :, 0] = (np.arange(w) - k.cx) / k.fx
         rays[:, :, 1] = ((np.arange(h) - k.cy) / k.fy)[:, None]
         rays[:, :, 2] = 1.0
         rays = rays.reshape(-1, 3)
-        flat = self.labels.ravel()
-        plane = planes[flat]
+        plane = planes[self.labels.ravel()]
         facing = np.einsum("ij,ij->i", rays, plane[:, :3])
         with np.errstate(divide="ignore", invalid="ignore"):
             # Ray-plane intersection depth; unit normal, so cos(angle to the ray) = -facing / |ray|.
             z = -plane[:, 3] / facing
-            usable = (-facing > _MIN_RAY_COSINE * np.linalg.norm(rays, axis=1)) & (z > 0) & (z <= far[flat])
+            usable = (-facing > _MIN_RAY_COSINE * np.linalg.norm(rays, axis=1)) & (z > 0) & self.frame.valid.ravel()
         triangles, tri_labels = _grid_triangles(self.labels, usable.reshape(h, w))
         points = rays * np.where(usable, z, 0.0)[:, None]
         return self._meshes(self.planes, triangles, tri_labels, points)
@@ -321,10 +446,17 @@ def segment_palette(n: int) -> np.ndarray:
     return colors.astype(np.uint8)
 
 
-# Plane-mesh vertices whose ray meets the plane at less than ~2.9° are dropped as grazing, and
-# those beyond 1.25 times the segment's farthest measured depth as extrapolated too far.
+# Plane-mesh vertices whose ray meets the plane at less than ~2.9° are dropped as grazing.
 _MIN_RAY_COSINE = 0.05
-_PLANE_MESH_REACH = 1.25
+# A segment's points are flat (or collinear) when their spread across is below this share of
+# their largest spread (singular values of the centred points).
+_FLAT_SPREAD = 1e-6
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
 
 
 class SegmentClouds(NamedTuple):
@@ -373,7 +505,9 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     Nodes that took the same candidate plane become one surface, refitted on all its points; a
     surface that ends up with fewer than ``min_plane_inliers`` points or less than
     ``min_plane_area`` m² is discarded as a plane, as the paper's size filters discard small
-    planes, and reported as an object.
+    planes, and reported as an object. A selected node without a single valid point (a region the
+    sensor saw no depth in) is no segment: each of its pixels joins the segment of the nearest
+    pixel that has one, and the node is in no segment's ``nodes``.
     """
     config = config or SceneCutConfig()
     nodes = cut.nodes
@@ -383,7 +517,7 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     keys, group_of_node = np.unique(np.where(node_label >= 0, node_label, n_candidates + nodes), return_inverse=True)
     n_groups = len(keys)
     group_moments = scores.moments.take(nodes).sum_groups(group_of_node, n_groups)
-    group_normals, group_offsets, _ = group_moments.fit_planes()
+    group_normals, group_offsets, group_rms = group_moments.fit_planes()
     group_z3 = np.bincount(group_of_node, weights=scores.sum_z3[nodes], minlength=n_groups)
     with np.errstate(invalid="ignore", divide="ignore"):
         group_area = group_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(group_offsets))
@@ -391,33 +525,49 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
                 & (group_area >= config.min_plane_area))
     group_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=n_groups)
     order = np.lexsort((-group_pixels, ~is_plane))
-    segment_of_group = np.empty(n_groups, dtype=np.int32)
-    segment_of_group[order] = np.arange(1, n_groups + 1, dtype=np.int32)
+    order = order[group_moments.count[order] > 0]
+    n_segments = len(order)
+    segment_of_group = np.zeros(n_groups, dtype=np.int32)
+    segment_of_group[order] = np.arange(1, n_segments + 1, dtype=np.int32)
 
     segment_of_node = np.zeros(hierarchy.n_nodes, dtype=np.int32)
     segment_of_node[nodes] = segment_of_group[group_of_node]
     labels = segment_of_node[cut.leaf_node][hierarchy.leaf_labels]
+    # Pixels of nodes without a point take the segment of their nearest labelled pixel; a frame
+    # without any point (a Frame built directly) has no segment, and every pixel stays 0.
+    unassigned = labels == 0
+    if unassigned.any() and n_segments:
+        labels = labels[tuple(ndi.distance_transform_edt(unassigned, return_distances=False, return_indices=True))]
 
     flat_labels = labels.ravel()
-    pixel_count = np.bincount(flat_labels, minlength=n_groups + 1)
+    pixel_count = np.bincount(flat_labels, minlength=n_segments + 1)
     rgb = frame.color.reshape(-1, 3).astype(np.float64)
-    color_sum = np.stack([np.bincount(flat_labels, weights=rgb[:, c], minlength=n_groups + 1) for c in range(3)], axis=1)
+    color_sum = np.stack([np.bincount(flat_labels, weights=rgb[:, c], minlength=n_segments + 1) for c in range(3)], axis=1)
     mean_color = np.rint(color_sum / np.maximum(pixel_count, 1)[:, None]).astype(np.uint8)
     valid_index = np.flatnonzero(frame.valid.ravel())
     valid_labels = flat_labels[valid_index]
     by_segment = valid_index[np.argsort(valid_labels, kind="stable")]
-    splits = np.searchsorted(np.sort(valid_labels), np.arange(1, n_groups + 2))
+    splits = np.searchsorted(np.sort(valid_labels), np.arange(1, n_segments + 2))
+    # Every segment has a valid point, so no group of reduceat is empty.
+    points = frame.xyz.reshape(-1, 3)[by_segment[splits[0]:]].astype(np.float64)
+    starts = splits[:-1] - splits[0]
+    centroids = np.add.reduceat(points, starts) / np.diff(splits)[:, None]
+    lows, highs = np.minimum.reduceat(points, starts), np.maximum.reduceat(points, starts)
+    boxes = ndi.find_objects(labels, max_label=n_segments)
 
     node_order = np.argsort(group_of_node, kind="stable")
     node_splits = np.searchsorted(group_of_node[node_order], np.arange(n_groups + 1))
     segments = []
     for g in order:
         sid = int(segment_of_group[g])
-        plane = area = None
+        plane = area = rms = None
         if is_plane[g]:
             plane = np.append(group_normals[g], group_offsets[g])
-            area = float(group_area[g])
+            area, rms = float(group_area[g]), float(group_rms[g])
+        rows, cols = boxes[sid - 1]
         segments.append(Segment(sid, "plane" if is_plane[g] else "object", int(pixel_count[sid]),
                                 by_segment[splits[sid - 1]:splits[sid]], mean_color[sid], plane, area,
-                                nodes[node_order[node_splits[g]:node_splits[g + 1]]]))
-    return Segmentation(labels, segments, frame, normals, boundary, hierarchy, scores, cut, dict(timings or {}))
+                                nodes[node_order[node_splits[g]:node_splits[g + 1]]], centroids[sid - 1],
+                                np.stack([lows[sid - 1], highs[sid - 1]]),
+                                np.array([cols.start, rows.start, cols.stop, rows.stop], dtype=np.int64), rms))
+    return Segmentation(labels, segments, frame, normals, boundary, hierarchy, scores, cut, dict(timings or {}), config)

@@ -189,3 +189,28 @@ def test_reusable_and_deterministic():
     cut = SceneCut()
     first, second = cut(frame), cut(frame)
     np.testing.assert_array_equal(first.labels, second.labels)
+
+
+def test_version_and_typing_marker():
+    from importlib import metadata, resources
+
+    assert scenecut3d.__version__ == metadata.version("scenecut3d")
+    marker = resources.files("scenecut3d") / "py.typed"
+    assert marker.is_file() and marker.read_bytes() == b""
+    assert "py.typed" in [entry.name for entry in resources.files("scenecut3d").iterdir()]
+
+
+def test_source_records_input_files_and_depth_scale(tmp_path):
+    from PIL import Image
+
+    scene = generate_scene(6, 160, 120)
+    color, depth = tmp_path / "color.png", tmp_path / "depth.png"
+    Image.fromarray(scene.color).save(color)
+    Image.fromarray(np.round(np.nan_to_num(scene.depth) * 5000).astype(np.uint16)).save(depth)
+    seg = scenecut3d.segment_pointcloud((str(color), depth), scene.intrinsics, depth_scale=5000)
+    assert seg.source == {"color": str(color), "depth": str(depth), "depth_scale": 5000.0}
+    summary = seg.to_dict()
+    assert summary["depth_scale"] == 5000.0 and summary["source"] == {"color": str(color), "depth": str(depth)}
+    assert scenecut3d.segment_pointcloud(seg.frame.reduced(2)).source == seg.source  # the frame carries it
+    from_points = scenecut3d.Frame(seg.frame.xyz, seg.frame.color, seg.frame.intrinsics)
+    assert scenecut3d.segment_pointcloud(from_points).to_dict()["depth_scale"] is None

@@ -40,6 +40,12 @@ def watchdog():
     faulthandler.cancel_dump_traceback_later()
 
 
+def float32_values(*values):
+    """Sampled float32 array elements, given as float32 already: hypothesis (>= 6.175) refuses a
+    Python float that the cast to float32 changes (1e-30), and flags subnormals (1e-40) that do."""
+    return st.sampled_from([np.float32(v) for v in values])
+
+
 sides = st.integers(1, 40)
 DEPTH_DTYPES = [np.uint8, np.uint16, np.int32, np.int64, np.float16, np.float32, np.float64]
 SPECIALS = [0.0, np.nan, np.inf, -np.inf, 1e-45, 1e-30, 1e30, 3e38, 1e300]
@@ -130,8 +136,10 @@ def check_segmentation(seg, frame):
     labels = seg.labels
     assert labels.shape == (h, w) and labels.dtype == np.int32
     n = len(seg.segments)
-    assert n >= 1
-    assert labels.min() >= 1 and labels.max() == n  # every pixel is in a segment
+    if not frame.valid.any():  # no segment without a valid point: none at all
+        assert n == 0 and (labels == 0).all()
+    else:
+        assert n >= 1 and labels.min() >= 1 and labels.max() == n  # every pixel is in a segment
     counts = np.bincount(labels.ravel(), minlength=n + 1)
     valid = frame.valid.ravel()
     assert valid.sum() == np.isfinite(frame.xyz).all(axis=2).sum()  # valid pixels have finite points
@@ -140,7 +148,7 @@ def check_segmentation(seg, frame):
     assert kinds == sorted(kinds, key=lambda k: k != "plane")  # planes first
     for i, s in enumerate(seg.segments):
         assert s.id == i + 1
-        assert s.pixel_count == counts[s.id] >= 1
+        assert s.pixel_count == counts[s.id] >= 1 and s.point_count >= 1
         np.testing.assert_array_equal(s.indices, np.flatnonzero((labels.ravel() == s.id) & valid))
         mean = frame.color.reshape(-1, 3)[labels.ravel() == s.id].mean(axis=0)
         assert np.abs(s.color.astype(float) - mean).max() <= 0.5 + 1e-9
@@ -202,7 +210,7 @@ def test_segment_reduced_frames(h, w, data):
 @given(st.integers(1, 24), st.integers(1, 24), st.data())
 def test_frame_of_any_points(h, w, data):
     """Frame(xyz, ...) from arbitrary float32 points, including inf, NaN, zero and negative depth."""
-    elements = st.sampled_from([np.nan, np.inf, -np.inf, 0.0, -1.0, 1e-40, 1e-30, 1e30, 3e38, 0.5, 1.0, 2.0, 7.0])
+    elements = float32_values(np.nan, np.inf, -np.inf, 0.0, -1.0, 1e-40, 1e-30, 1e30, 3e38, 0.5, 1.0, 2.0, 7.0)
     xyz = data.draw(hnp.arrays(np.float32, (h, w, 3), elements=elements))
     smooth = data.draw(st.booleans())
     if smooth:  # mostly a real surface, a few hostile points
@@ -219,7 +227,7 @@ def test_frame_of_any_points(h, w, data):
 
 # -- the native functions --------------------------------------------------------------------------
 
-FLOAT_ELEMENTS = st.sampled_from([np.nan, np.inf, -np.inf, 0.0, -2.0, 1e-30, 1e30, 0.5, 1.0, 1.5, 3.0])
+FLOAT_ELEMENTS = float32_values(np.nan, np.inf, -np.inf, 0.0, -2.0, 1e-30, 1e30, 0.5, 1.0, 1.5, 3.0)
 
 
 @st.composite

@@ -207,10 +207,11 @@ def test_frame_built_from_points_keeps_only_valid_ones():
     check_covers(scenecut3d.SceneCut()(frame))
 
 
-def test_frame_built_without_any_point_is_one_segment():
-    frame = Frame(np.full((H, W, 3), np.nan, np.float32), colour(), K)
-    seg = check_covers(scenecut3d.SceneCut()(frame))
-    assert [(s.kind, s.pixel_count, s.point_count) for s in seg.segments] == [("object", H * W, 0)]
+def test_frame_built_without_any_point_has_no_segment():
+    """No segment is reported without a valid point: a Frame built directly with none has none, every pixel 0."""
+    seg = scenecut3d.SceneCut()(Frame(np.full((H, W, 3), np.nan, np.float32), colour(), K))
+    assert seg.segments == [] and (seg.labels == 0).all()
+    assert seg.to_dict()["segments"] == []
 
 
 def test_as_frame_passes_a_frame_through(small_frame):

@@ -92,8 +92,10 @@ def test_plane_mesh_keeps_the_occluder_as_a_hole(occluded_wall):
     assert isinstance(mesh, trimesh.Trimesh)
     # 39×29 cells; the 6×6 cells touching the 5×5 hole lose their triangles, except the four
     # corner cells that keep three wall corners and one triangle.
-    assert len(mesh.faces) == 2 * (39 * 29 - 36) + 4
-    assert len(mesh.vertices) == H * W - 25  # every wall pixel, the three without depth too
+    # Each of the three depthless wall pixels takes the 8 triangles of its 4 cells and gives back
+    # one per cell (three corners left).
+    assert len(mesh.faces) == 2 * (39 * 29 - 36) + 4 - 3 * 4
+    assert len(mesh.vertices) == H * W - 25 - 3  # every wall pixel with depth
     np.testing.assert_allclose(mesh.vertices[:, 2], 2.0, atol=1e-12)
     rows, cols = pixel_of(mesh.vertices)
     assert (occluded_wall.labels[rows, cols] == 1).all()
@@ -104,7 +106,7 @@ def test_plane_mesh_keeps_the_occluder_as_a_hole(occluded_wall):
     # facing the camera, and the colours are the pixels'
     assert (mesh.face_normals[:, 2] < -0.999).all()
     np.testing.assert_array_equal(mesh.visual.vertex_colors[:, :3], occluded_wall.frame.color[rows, cols])
-    assert mesh.area == pytest.approx((39 * 29 - 36 + 2) * (2.0 / 50.0) ** 2)
+    assert mesh.area == pytest.approx((39 * 29 - 36 + 2 - 3 * 2) * (2.0 / 50.0) ** 2)
 
 
 def test_plane_meshes_lie_on_their_planes(small_segmentation):
@@ -194,3 +196,164 @@ def test_a_segment_without_valid_points_is_an_empty_glb_node_and_no_ply(tmp_path
     files = seg.export(tmp_path / "ply", format="ply")
     assert "object_002" not in files and sorted(p.name for p in (tmp_path / "ply").iterdir()) == [
         "labels.png", "overlay.png", "plane_001.ply", "segments.json"]
+
+
+# -- depthless pixels ------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def holey_segmentation(small_scene):
+    """The small scene with its floor's depth missing in a 40×40 square inside it and in the
+    bottom 25 rows beside it (a sensor's holes), through the default pipeline."""
+    from scenecut3d import SceneCut
+
+    (floor,) = [i for i, name in small_scene.names.items() if name.startswith("floor")]
+    depth = small_scene.depth.copy()
+    floor_mask = small_scene.instances == floor
+    rows, cols = np.nonzero(floor_mask)
+    r, c = int(np.median(rows)), int(np.median(cols))
+    hole = np.zeros_like(floor_mask)
+    hole[r - 20:r + 20, c - 20:c + 20] = True
+    hole[-25:] = True
+    depth[hole & floor_mask] = np.nan
+    frame = Frame(backproject(depth, small_scene.intrinsics), small_scene.color, small_scene.intrinsics)
+    return SceneCut()(frame)
+
+
+def test_plane_mesh_is_not_extruded_over_depthless_pixels():
+    # A wall tilted away upward, its top 8 rows and a 6×6 block inside without depth but labelled wall.
+    n = np.array([0.0, -0.5, -1.0]) / np.linalg.norm([0.0, -0.5, -1.0])
+    u, v = np.meshgrid(np.arange(W), np.arange(H))
+    depth = 2.0 / -(((u - K.cx) / K.fx) * n[0] + ((v - K.cy) / K.fy) * n[1] + n[2])
+    depth[:8] = np.nan
+    depth[15:21, 10:16] = np.nan
+    seg = make_segmentation(depth, np.ones((H, W), np.int32), ["plane"], {1: [*n, 2.0]})
+    wall = seg.segments[0]
+    z = seg.frame.depth.ravel()[wall.indices].astype(np.float64)
+    wall.area = float(np.sum(z ** 3) / (K.fx * K.fy * 2.0))  # the pipeline's area: the points' footprints
+    mesh = seg.plane_meshes()[1]
+    assert mesh.area == pytest.approx(wall.area, rel=0.1)
+    points = seg.frame.xyz.reshape(-1, 3)[wall.indices]
+    assert (mesh.vertices >= points.min(axis=0) - 1e-6).all() and (mesh.vertices <= points.max(axis=0) + 1e-6).all()
+    rows, cols = pixel_of(mesh.vertices)
+    assert seg.frame.valid[rows, cols].all()
+
+
+def test_plane_meshes_of_a_frame_with_holes(holey_segmentation):
+    seg = holey_segmentation
+    meshes = seg.plane_meshes()
+    xyz = seg.frame.xyz.reshape(-1, 3)
+    assert seg.planes
+    for s in seg.planes:
+        mesh, points = meshes[s.id], xyz[s.indices]
+        assert mesh.area == pytest.approx(s.area, rel=0.1)
+        # vertices are the points' pixels' rays meeting the fitted plane: within the sensor noise of them
+        assert (mesh.vertices >= points.min(axis=0) - 0.01).all() and (mesh.vertices <= points.max(axis=0) + 0.01).all()
+        rows, cols = pixel_of(mesh.vertices, seg.frame.intrinsics)
+        assert seg.frame.valid[rows, cols].all()
+
+
+def test_no_segment_without_points_and_labels_match_segments(holey_segmentation):
+    seg = holey_segmentation
+    assert all(s.point_count > 0 for s in seg.segments)
+    assert [s.id for s in seg.segments] == list(range(1, len(seg) + 1))
+    # every pixel still has a segment: those of regions without depth joined their neighbours
+    assert set(np.unique(seg.labels).tolist()) == {s.id for s in seg.segments}
+    assert sum(s.pixel_count for s in seg.segments) == seg.labels.size
+
+
+# -- the summary (segments.json, GLB extras) ---------------------------------------------------------
+
+
+def test_segment_statistics_describe_its_points(small_segmentation):
+    seg = small_segmentation
+    xyz = seg.frame.xyz.reshape(-1, 3).astype(np.float64)
+    boxes = seg.oriented_boxes()
+    assert sorted(boxes) == [s.id for s in seg.segments]
+    for s in seg.segments:
+        points = xyz[s.indices]
+        np.testing.assert_allclose(s.centroid, points.mean(axis=0), atol=1e-9)
+        np.testing.assert_allclose(s.bounds, [points.min(axis=0), points.max(axis=0)], atol=0)
+        x0, y0, x1, y1 = s.box_2d
+        inside = np.zeros_like(seg.labels, dtype=bool)
+        inside[y0:y1, x0:x1] = True
+        mine = seg.labels == s.id
+        assert not (mine & ~inside).any()  # every pixel in the box, ends exclusive
+        assert mine[y0].any() and mine[y1 - 1].any() and mine[:, x0].any() and mine[:, x1 - 1].any()
+        box = boxes[s.id]
+        np.testing.assert_allclose(box.rotation.T @ box.rotation, np.eye(3), atol=1e-9)
+        local = (points - box.center) @ box.rotation
+        assert (np.abs(local) <= box.extent / 2 + 1e-6).all()
+        if s.kind == "plane":
+            residual = points @ s.plane[:3] + s.plane[3]
+            assert s.rms == pytest.approx(np.sqrt(np.mean(residual ** 2)), rel=1e-3, abs=1e-6)
+        else:
+            assert s.rms is None
+
+
+def test_oriented_boxes_of_flat_and_collinear_points():
+    depth = np.full((H, W), 2.0)
+    labels = np.ones((H, W), np.int32)
+    labels[:, 20:] = 2
+    depth[:, 20:] = np.nan
+    depth[5, 20:30] = 1.0  # segment 2: ten points on one row at one depth
+    seg = make_segmentation(depth, labels, ["plane", "object"], {1: [0.0, 0.0, -1.0, 2.0]})
+    boxes = seg.oriented_boxes()
+    flat = boxes[1]  # 600 points of the wall z = 2: a box of zero thickness along z
+    np.testing.assert_allclose(sorted(flat.extent), [0.0, 19 * 2 / 50, 29 * 2 / 50], atol=1e-6)
+    np.testing.assert_allclose(flat.rotation @ flat.rotation.T, np.eye(3), atol=1e-9)
+    assert np.linalg.det(flat.rotation) == pytest.approx(1.0)
+    local = (seg.frame.xyz.reshape(-1, 3)[seg.segments[0].indices] - flat.center) @ flat.rotation
+    assert (np.abs(local) <= flat.extent / 2 + 1e-6).all()
+    np.testing.assert_allclose(flat.center, [(0 - 19.5 + 19 - 19.5) / 2 * 2 / 50, 0.0, 2.0], atol=1e-6)
+    line = boxes[2]
+    np.testing.assert_allclose(line.extent, [9 / 50, 0, 0], atol=1e-7)
+    np.testing.assert_array_equal(line.rotation, np.eye(3))
+    assert seg.oriented_boxes("object").keys() == {2}
+
+
+def test_summary_says_how_it_was_made_and_stays_small(small_segmentation):
+    import scenecut3d
+    from scenecut3d import SceneCut
+
+    seg = small_segmentation
+    summary = json.loads(json.dumps(seg.to_dict()))  # JSON-ready
+    assert summary["coordinates"]["frame"] == "camera" and summary["coordinates"]["units"] == "m"
+    assert (summary["coordinates"]["x"], summary["coordinates"]["y"], summary["coordinates"]["z"]) == ("right", "down", "forward")
+    assert summary["scenecut3d_version"] == scenecut3d.__version__
+    assert summary["config"] == SceneCut().config.to_dict() and summary["config"]["objectness_scale"] is not None
+    assert (summary["width"], summary["height"]) == (320, 240)
+    assert summary["intrinsics"] == seg.frame.intrinsics.to_dict()
+    assert summary["depth_scale"] == 1.0 and summary["source"] == {}  # float metres from arrays, no files
+    assert len(summary["segments"]) == len(seg) and len(json.dumps(summary)) < 1500 * len(seg) + 4000
+    for s, entry in zip(seg.segments, summary["segments"]):
+        assert entry["centroid_m"] == pytest.approx(s.centroid.tolist())
+        assert entry["box_2d"] == s.box_2d.tolist()
+        assert entry["bounds_m"] == {"min": pytest.approx(s.bounds[0].tolist()), "max": pytest.approx(s.bounds[1].tolist())}
+        assert set(entry["oriented_box"]) == {"center", "extent", "rotation"}
+        assert np.asarray(entry["oriented_box"]["rotation"]).shape == (3, 3)
+        assert ("rms_m" in entry) == ("plane" in entry) == (s.kind == "plane")
+
+
+def test_glb_extras_hold_the_summary(small_segmentation, tmp_path):
+    from scenecut3d.export import segment_name
+
+    seg = small_segmentation
+    summary = json.loads(json.dumps(seg.to_dict()))
+    data = seg.export(tmp_path / "scene.glb").read_bytes()
+    (length,) = struct.unpack("<I", data[12:16])
+    gltf = json.loads(data[20:20 + length])
+    extras = gltf["scenes"][gltf.get("scene", 0)]["extras"]
+    assert extras["coordinates"] == summary["coordinates"] and extras["config"] == summary["config"]
+    assert extras["scenecut3d_version"] == summary["scenecut3d_version"] and "segments" not in extras
+    nodes = {n["name"]: n for n in gltf["nodes"]}
+    for s, entry in zip(seg.segments, summary["segments"]):
+        assert nodes[segment_name(s)]["extras"] == entry
+
+
+def test_reprs_are_one_short_line(small_segmentation):
+    seg = small_segmentation
+    assert repr(seg) == f"Segmentation(320×240, {len(seg.planes)} planes, {len(seg.objects)} objects)"
+    plane = repr(seg.planes[0])
+    assert plane.startswith(f"Segment(id=1, plane, {seg.planes[0].pixel_count} pixels") and "m²" in plane
+    assert all("\n" not in repr(s) and len(repr(s)) < 100 for s in seg.segments)
