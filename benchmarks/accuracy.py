@@ -1,13 +1,13 @@
 """Accuracy of scenecut3d and its competitors on any dataset: SSC, SC, F-region, F-op and seconds per frame.
 
-Datasets (``--dataset SPEC``, repeatable; see ``scenecut3d.datasets.load_dataset``): by default the
+Datasets (``--dataset SPEC``, repeatable; see ``scenecut3d.evaluation.load_dataset``): by default the
 synthetic set (seeds 1000..1000+M-1, exact ground truth) and the real frames of
 ``../shared/data/real/index.json`` that have development labels (skipped when absent).
 ``--nyu PATH`` evaluates the official 654-frame NYU Depth v2 test split of
 ``nyu_depth_v2_labeled.mat`` instead (Gupta et al.'s 560×425 crop unless ``--nyu-full-frame``)
 and prints the result in the layout of the SceneCut paper's Table I.
 
-Methods (``--methods``; ``scenecut3d.baselines``): scenecut3d, pcl, fh, open3d_ransac_dbscan, bds,
+Methods (``--methods``; ``scenecut3d.evaluation.baselines``): scenecut3d, pcl, fh, open3d_ransac_dbscan, bds,
 lccp, and ``scenecut3d_model`` (the pipeline with the ONNX boundary model at the path in the
 environment variable ``SCENECUT3D_BOUNDARY_MODEL``, fused as ``SceneCutConfig`` says) when it is set. ``bds`` is one horizontal cut of scenecut3d's own UCM at the level, among 0.02..0.90, that
 maximises the mean SSC over the set (an oracle on the labels: the paper's "BDS" row).
@@ -57,7 +57,7 @@ class Runner:
     """Every requested method on one frame; bds as metrics at every level of BDS_LEVELS."""
 
     def __init__(self, names):
-        from scenecut3d.baselines import SceneCutMethod, make_method
+        from scenecut3d.evaluation.baselines import SceneCutMethod, make_method
 
         self.names = list(names)
         self.pipeline = SceneCutMethod() if ("scenecut3d" in names or "bds" in names) else None
@@ -70,7 +70,7 @@ class Runner:
     def __call__(self, frame, gt) -> tuple[dict, dict, object]:
         """(scores, labels, segmentation): scores[method] = metrics + seconds, scores['bds_levels'] = metrics at
         every level; labels[method] = the label image; the scenecut3d Segmentation (None if not run)."""
-        from scenecut3d.baselines import BDS_LEVELS
+        from scenecut3d.evaluation.bds import BDS_LEVELS
         from scenecut3d.evaluation import evaluate
 
         scores, labels = {}, {}
@@ -104,7 +104,7 @@ class Runner:
 
 def run_set(name: str, items, runner: Runner, overlay_dir: Path | None, limit: int | None = None) -> dict:
     """Evaluate a set; pick the BDS level maximising mean SSC; write overlays when ``overlay_dir``."""
-    from scenecut3d.baselines import BDS_LEVELS, best_level
+    from scenecut3d.evaluation.bds import BDS_LEVELS, best_level
 
     rows, kept = [], []
     items = list(items)[:limit] if limit else list(items)
@@ -271,7 +271,9 @@ def finish_arguments(args) -> None:
 
 def datasets(args) -> list[tuple[str, list, bool]]:
     """(name, items, overlays) of every set to evaluate."""
-    from scenecut3d.datasets import NYUDepthV2, load_dataset, read_index, synthetic_dataset
+    from scenecut3d.datasets import NYUDepthV2, read_index
+    from scenecut3d.evaluation import load_dataset
+    from scenecut3d.synthetic import synthetic_dataset
 
     if args.nyu:
         nyu = NYUDepthV2(args.nyu, "test", crop=not args.nyu_full_frame)

@@ -7,7 +7,7 @@ For every detector and data set, through the whole pipeline (``SceneCut(SceneCut
   (``scenecut3d.evaluation.boundary_pr_curve``, tolerance 0.0075 of the diagonal, counts summed
   over the frames before the best threshold is taken);
 * *BDS SSC*: the mean swapped segmentation covering of the best horizontal cut of the UCM (one
-  level for the whole set, among ``scenecut3d.baselines.BDS_LEVELS``: the "best dataset scale");
+  level for the whole set, among ``scenecut3d.evaluation.bds.BDS_LEVELS``: the "best dataset scale");
 * *SceneCut SSC*: the mean SSC of the pipeline's own tree cut;
 * *planes*: the share of ground-truth plane pixels the pipeline labels as a plane, over the set
   (how well Eq. 2 tells surfaces from objects with this detector's calibration);
@@ -17,7 +17,7 @@ For every detector and data set, through the whole pipeline (``SceneCut(SceneCut
 
 Data sets: the real frames with development labels (``../shared/data/real/index.json`` entries
 with ``gt``; skipped when absent) and held-out generated frames
-(``scenecut3d.datasets.randomized.randomized_scene``, seeds 3 000 000 + i, never used in training
+(``scenecut3d.synthetic.randomized.randomized_scene``, seeds 3 000 000 + i, never used in training
 or validation). Prints a markdown table.
 
 Usage::
@@ -43,7 +43,7 @@ class _Generated:
     """A held-out randomised frame as a dataset item."""
 
     def __init__(self, seed: int):
-        from scenecut3d.datasets.randomized import randomized_scene
+        from scenecut3d.synthetic.randomized import randomized_scene
 
         self.id = f"randomized/{seed}"
         self._scene = randomized_scene(seed)[0]
@@ -74,7 +74,7 @@ def detectors(model: Path) -> dict:
 def accuracy(config, items) -> dict:
     """Boundary ODS F, BDS SSC (and its level) and SceneCut SSC of one detector over ``items``."""
     from scenecut3d import SceneCut
-    from scenecut3d.baselines import BDS_LEVELS, best_level, horizontal_cut_scores
+    from scenecut3d.evaluation.bds import BDS_LEVELS, best_level, horizontal_cut_scores
     from scenecut3d.evaluation import boundary_pr_curve, evaluate
 
     cut = SceneCut(config)

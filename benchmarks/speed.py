@@ -3,7 +3,7 @@
 * Stage table: on generated 640×480 synthetic frames (``generate_scene(seed)``, seeds 0..N-1), the
   median time of every stage in ``Segmentation.timings`` and of the whole ``SceneCut()(frame)``
   call, and, interleaved with it on the same frames, the median time of every baseline
-  (``scenecut3d.baselines``) and of Open3D ``estimate_normals`` on the same cloud.
+  (``scenecut3d.evaluation.baselines``) and of Open3D ``estimate_normals`` on the same cloud.
 * Size table: total time and peak resident memory of every method at 320×240, 640×480 and
   1280×960, each (size, method) measured in a fresh subprocess.
 * Memory table: peak resident memory of scenecut3d on one 640×480 and one 1280×960 frame, each
@@ -62,7 +62,7 @@ def open3d_normals_timer(frame):
 
 
 def build_methods(names) -> dict:
-    from scenecut3d.baselines import make_method
+    from scenecut3d.evaluation.baselines import make_method
 
     return {name: make_method(name) for name in names}
 
@@ -86,7 +86,7 @@ def time_frame(methods: dict, frame, repeats: int) -> list[dict]:
 
 
 def speed_benchmark(names, n_frames: int, repeats: int) -> dict:
-    from scenecut3d.datasets.synthetic import generate_scene
+    from scenecut3d.synthetic import generate_scene
 
     methods = build_methods(names)
     frames = [generate_scene(seed).frame() for seed in range(n_frames)]
@@ -159,7 +159,7 @@ def high_water_mb() -> float | None:
 
 def size_worker(path: str, method_name: str, runs: int) -> None:
     """Subprocess body: time one method on one frame, report its peak memory as JSON on stdout."""
-    from scenecut3d.baselines import make_method
+    from scenecut3d.evaluation.baselines import make_method
     from scenecut3d.frame import Frame, Intrinsics
 
     data = np.load(path)
@@ -182,7 +182,7 @@ def size_worker(path: str, method_name: str, runs: int) -> None:
 
 def measure_size(width: int, height: int, names, runs: int, workdir: Path) -> dict:
     """Generate the frame here, then measure every method on it in its own fresh subprocess."""
-    from scenecut3d.datasets.synthetic import generate_scene
+    from scenecut3d.synthetic import generate_scene
 
     scene = generate_scene(0, width, height)
     i = scene.intrinsics
@@ -262,7 +262,7 @@ def print_memory(results: list[dict]) -> dict:
 
 def write_batch_dataset(folder: Path, n_frames: int) -> None:
     """``n_frames`` 640x480 frames in the flat write_scene layout: BATCH_SCENES generated scenes, then copies."""
-    from scenecut3d.datasets.synthetic import generate_scene, write_scene
+    from scenecut3d.synthetic import generate_scene, write_scene
 
     for k in range(min(n_frames, BATCH_SCENES)):
         write_scene(generate_scene(k), folder, f"{k:04d}")

@@ -27,7 +27,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 from scenecut3d import _native  # noqa: E402
-from scenecut3d.baselines import PCLConnectedComponents  # noqa: E402
+from scenecut3d.evaluation.baselines import PCLConnectedComponents  # noqa: E402
 from scenecut3d.frame import Frame, Intrinsics  # noqa: E402
 from scenecut3d.geometry import estimate_normals, organized_edges, region_moments  # noqa: E402
 

@@ -51,7 +51,7 @@ def _config(args):
 
 def _demo(args) -> int:
     from . import segment_pointcloud
-    from .datasets.synthetic import default_scene
+    from .synthetic import default_scene
     from .evaluation import evaluate
     from .export import write_outputs
 

@@ -18,8 +18,9 @@ from .config import SceneCutConfig
 from .frame import Frame
 from .geometry import RegionMoments, detect_planes, region_moments
 from .hierarchy import Hierarchy
+from .sensor import axial_noise
 
-__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone", "kinect_axial_noise",
+__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone",
            "DEFAULT_OBJECTNESS_SCALE"]
 
 #: ``SceneCutConfig.objectness_scale`` when neither the config nor the boundary detector sets it
@@ -34,11 +35,6 @@ def hsv_cone(rgb: np.ndarray) -> np.ndarray:
     hsv = cv2.cvtColor(flat, cv2.COLOR_RGB2HSV).reshape(rgb.shape)
     hue = np.deg2rad(hsv[..., 0])
     return np.stack([hsv[..., 1] * np.cos(hue), hsv[..., 1] * np.sin(hue), hsv[..., 2]], axis=-1).astype(np.float32)
-
-
-def kinect_axial_noise(z):
-    """Axial depth noise σ(z) = 0.0012 + 0.0019 (z − 0.4)² m of a Kinect-type sensor (Nguyen, Izadi, Lovell, 3DIMPVT 2012)."""
-    return 0.0012 + 0.0019 * (np.asarray(z) - 0.4) ** 2
 
 
 def objectness(altitudes: np.ndarray, parents: np.ndarray, l_mid: float = 0.3, sigma_l: float = 0.2) -> np.ndarray:
@@ -74,7 +70,7 @@ def _depth_sigma2(moments: RegionMoments, config: SceneCutConfig) -> np.ndarray:
     if config.depth_noise:
         with np.errstate(invalid="ignore", divide="ignore"):
             rms_z = np.sqrt(moments.sum_xx[:, 2, 2] / moments.count)
-        sigma2 = sigma2 + np.nan_to_num(kinect_axial_noise(rms_z)) ** 2
+        sigma2 = sigma2 + np.nan_to_num(axial_noise(rms_z)) ** 2
     return sigma2
 
 
@@ -265,7 +261,7 @@ def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -
     ok = (
         (own.count >= config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]))
         & np.isfinite(planes).all(axis=1)
-        & (rms <= config.max_plane_rms + 2 * kinect_axial_noise(rms_z))
+        & (rms <= config.max_plane_rms + 2 * axial_noise(rms_z))
         & (agreement >= config.min_plane_normal_agreement)
         & (area >= config.min_plane_area)
     )

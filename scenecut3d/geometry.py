@@ -9,13 +9,13 @@ processed by several Python threads at once.
 
 from __future__ import annotations
 
-import operator
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
-from scenecut3d import _native
-from scenecut3d.frame import MAX_PIXELS, Frame
+from . import _native
+from ._validate import boolean, float_image, image_shape, integer, number
+from .frame import Frame
 
 __all__ = [
     "estimate_normals",
@@ -23,6 +23,10 @@ __all__ = [
     "region_moments",
     "organized_edges",
     "detect_planes",
+    "ConnectedComponentsParameters",
+    "organized_connected_components",
+    "LCCPParameters",
+    "lccp_segmentation",
     "NORMAL_METHODS",
     "EDGE_NAN_BOUNDARY",
     "EDGE_OCCLUDING",
@@ -44,63 +48,10 @@ EDGE_ALL: int = _native.EDGE_ALL  # 31
 NORMAL_METHODS = ("covariance", "average_3d_gradient", "average_depth_change", "simple_3d_gradient")
 
 
-# -- validation helpers ----------------------------------------------------------------------------
-
-
-def _float_image(value, name: str, channels: int | None = 3, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """``value`` as a C-contiguous float32 (H, W[, channels]) array; any real floating dtype is accepted."""
-    if isinstance(value, Frame):
-        raise TypeError(f"{name} must be an array, got a Frame")
-    array = np.asarray(value)
-    if array.dtype == object or not np.issubdtype(array.dtype, np.floating):
-        raise TypeError(f"{name} must be a floating-point array, got dtype {array.dtype}")
-    _check_shape(array, name, channels, shape)
-    return np.ascontiguousarray(array, dtype=np.float32)
-
-
-def _check_shape(array: np.ndarray, name: str, channels: int | None, shape: tuple[int, int] | None) -> None:
-    expected = "(H, W)" if channels is None else f"(H, W, {channels})"
-    if channels is None:
-        ok = array.ndim == 2
-    else:
-        ok = array.ndim == 3 and array.shape[2] == channels
-    if not ok:
-        raise ValueError(f"{name} must have shape {expected}, got {array.shape}")
-    if array.shape[0] * array.shape[1] > MAX_PIXELS:
-        raise ValueError(f"{name} has {array.shape[0] * array.shape[1]} pixels; at most {MAX_PIXELS} (2**28) are supported")
-    if shape is not None and tuple(array.shape[:2]) != tuple(shape):
-        raise ValueError(f"{name} is {array.shape[1]}×{array.shape[0]} but xyz is {shape[1]}×{shape[0]}")
-
-
 def _xyz_of(frame_or_xyz, name: str = "xyz") -> np.ndarray:
     if isinstance(frame_or_xyz, Frame):
         return frame_or_xyz.xyz
-    return _float_image(frame_or_xyz, name)
-
-
-def _number(value, name: str, *, positive: bool = False, minimum: float | None = None) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
-    value = float(value)
-    if not np.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    if positive and value <= 0:
-        raise ValueError(f"{name} must be positive, got {value}")
-    if minimum is not None and value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return value
-
-
-def _integer(value, name: str, minimum: int | None = 0) -> int:
-    if isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be an integer, got bool")
-    try:
-        value = operator.index(value)
-    except TypeError:
-        raise TypeError(f"{name} must be an integer, got {type(value).__name__}") from None
-    if minimum is not None and value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return value
+    return float_image(frame_or_xyz, name)
 
 
 # -- normals ---------------------------------------------------------------------------------------
@@ -147,8 +98,8 @@ def estimate_normals(xyz, *, max_depth_change_factor: float = 0.02, smoothing_si
     >>> normals, _ = estimate_normals(frame.xyz, smoothing_size=20.0)      # doctest: +SKIP
     """
     xyz = _xyz_of(xyz)
-    max_depth_change_factor = _number(max_depth_change_factor, "max_depth_change_factor", positive=True)
-    smoothing_size = _number(smoothing_size, "smoothing_size", positive=True)
+    max_depth_change_factor = number(max_depth_change_factor, "max_depth_change_factor", positive=True)
+    smoothing_size = number(smoothing_size, "smoothing_size", positive=True)
     if not isinstance(method, str):
         raise TypeError(f"method must be a string, got {type(method).__name__}")
     if method not in NORMAL_METHODS:
@@ -248,7 +199,7 @@ class RegionMoments:
         --------
         >>> merged = m.sum_groups(np.array([0, 0, 1, -1]), 2)            # doctest: +SKIP
         """
-        n_groups = _integer(n_groups, "n_groups")
+        n_groups = integer(n_groups, "n_groups")
         groups = np.asarray(group_of_region)
         if groups.dtype == bool or not np.issubdtype(groups.dtype, np.integer):
             raise TypeError(f"group_of_region must be an integer array, got dtype {groups.dtype}")
@@ -302,7 +253,7 @@ class RegionMoments:
         --------
         >>> normals, d, rms = region_moments(xyz, normals, colors, labels, R).fit_planes()  # doctest: +SKIP
         """
-        min_points = max(3, _integer(min_points, "min_points"))
+        min_points = max(3, integer(min_points, "min_points"))
         normals = np.full((self.n_regions, 3), np.nan)
         offsets = np.full(self.n_regions, np.nan)
         rms = np.full(self.n_regions, np.nan)
@@ -362,13 +313,13 @@ def region_moments(xyz, normals, colors, labels, n_regions: int) -> RegionMoment
     """
     xyz = _xyz_of(xyz)
     shape = xyz.shape[:2]
-    normals = _float_image(normals, "normals", 3, shape)
-    colors = _float_image(colors, "colors", 3, shape)
-    n_regions = _integer(n_regions, "n_regions")
+    normals = float_image(normals, "normals", 3, shape)
+    colors = float_image(colors, "colors", 3, shape)
+    n_regions = integer(n_regions, "n_regions")
     labels_array = np.asarray(labels)
     if labels_array.dtype == bool or not np.issubdtype(labels_array.dtype, np.integer):
         raise TypeError(f"labels must be an integer array, got dtype {labels_array.dtype}")
-    _check_shape(labels_array, "labels", None, shape)
+    image_shape(labels_array, "labels", None, shape)
     if labels_array.dtype != np.int32:
         # Check before narrowing so that a wide label cannot wrap into range.
         if labels_array.size and (labels_array.min() < -1 or labels_array.max() >= n_regions):
@@ -430,7 +381,7 @@ def organized_edges(frame_or_xyz, rgb=None, normals=None, *, depth_discontinuity
     """
     xyz = _xyz_of(frame_or_xyz)
     shape = xyz.shape[:2]
-    edge_types = _integer(edge_types, "edge_types")
+    edge_types = integer(edge_types, "edge_types")
     if edge_types > EDGE_ALL:
         raise ValueError(f"edge_types must be a bitwise OR of the EDGE_* constants (0..{EDGE_ALL}), got {edge_types}")
     if rgb is None and isinstance(frame_or_xyz, Frame):
@@ -443,7 +394,7 @@ def organized_edges(frame_or_xyz, rgb=None, normals=None, *, depth_discontinuity
         rgb = np.asarray(rgb)
         if rgb.dtype != np.uint8:
             raise TypeError(f"rgb must be a uint8 array, got dtype {rgb.dtype}")
-        _check_shape(rgb, "rgb", 3, shape)
+        image_shape(rgb, "rgb", 3, shape)
         rgb = np.ascontiguousarray(rgb)
     if normals is None:
         if edge_types & EDGE_HIGH_CURVATURE:
@@ -451,16 +402,16 @@ def organized_edges(frame_or_xyz, rgb=None, normals=None, *, depth_discontinuity
         else:
             normals = np.full(shape + (3,), np.nan, dtype=np.float32)
     else:
-        normals = _float_image(normals, "normals", 3, shape)
+        normals = float_image(normals, "normals", 3, shape)
     return _native.organized_edges(
         xyz, rgb, normals,
-        depth_discontinuity=_number(depth_discontinuity, "depth_discontinuity", positive=True),
-        max_search_neighbors=_integer(max_search_neighbors, "max_search_neighbors"),
+        depth_discontinuity=number(depth_discontinuity, "depth_discontinuity", positive=True),
+        max_search_neighbors=integer(max_search_neighbors, "max_search_neighbors"),
         edge_types=edge_types,
-        hc_canny_low=_number(hc_canny_low, "hc_canny_low", minimum=0.0),
-        hc_canny_high=_number(hc_canny_high, "hc_canny_high", minimum=0.0),
-        rgb_canny_low=_number(rgb_canny_low, "rgb_canny_low", minimum=0.0),
-        rgb_canny_high=_number(rgb_canny_high, "rgb_canny_high", minimum=0.0),
+        hc_canny_low=number(hc_canny_low, "hc_canny_low", minimum=0.0),
+        hc_canny_high=number(hc_canny_high, "hc_canny_high", minimum=0.0),
+        rgb_canny_low=number(rgb_canny_low, "rgb_canny_low", minimum=0.0),
+        rgb_canny_high=number(rgb_canny_high, "rgb_canny_high", minimum=0.0),
     )
 
 
@@ -498,13 +449,177 @@ def detect_planes(frame_or_xyz, normals, *, min_inliers: int = 1000, angular_thr
     segmentation with connected components", SPME workshop, ICRA 2013.
     """
     xyz = _xyz_of(frame_or_xyz)
-    normals = _float_image(normals, "normals", 3, xyz.shape[:2])
+    normals = float_image(normals, "normals", 3, xyz.shape[:2])
     if min(xyz.shape[:2]) < 2:
         return np.zeros(xyz.shape[:2], dtype=np.int32), np.zeros((0, 4))
-    angle = _number(angular_threshold_deg, "angular_threshold_deg", positive=True)
+    angle = number(angular_threshold_deg, "angular_threshold_deg", positive=True)
     if angle > 180:
         raise ValueError(f"angular_threshold_deg must be at most 180, got {angle}")
     return _native.organized_planes(
-        xyz, normals, _integer(min_inliers, "min_inliers"), angle,
-        _number(distance_threshold, "distance_threshold", positive=True),
-        _number(max_curvature, "max_curvature", minimum=0.0))
+        xyz, normals, integer(min_inliers, "min_inliers"), angle,
+        number(distance_threshold, "distance_threshold", positive=True),
+        number(max_curvature, "max_curvature", minimum=0.0))
+
+
+def _values(parameters, cls) -> dict:
+    """The fields of ``cls`` in ``parameters`` (an instance of ``cls`` or of a subclass with more fields)."""
+    if not isinstance(parameters, cls):
+        raise TypeError(f"parameters must be a {cls.__name__}, got {type(parameters).__name__}")
+    return {f.name: getattr(parameters, f.name) for f in fields(cls)}
+
+
+@dataclass(frozen=True)
+class ConnectedComponentsParameters:
+    """Parameters of :func:`organized_connected_components` (Trevor et al. 2013), checked when built.
+
+    Parameters
+    ----------
+    min_inliers : int
+        Smallest plane (points). PCL's demo: 10000 for planes, 1000 for clusters.
+    angular_threshold_deg : float
+        Largest angle between neighbouring normals within a plane.
+    distance_threshold : float
+        Largest difference of plane offsets between neighbours (metres, scaled by z²).
+    max_curvature : float
+        Largest curvature (λ0 / Σλ) of a plane's points.
+    cluster_distance : float
+        Largest distance between neighbouring points of one object (metres).
+    min_cluster_size : int
+        Smallest object (points).
+    large_plane_size : int
+        Planes with more inliers than this are excluded from the object clustering.
+    """
+
+    min_inliers: int = 1000
+    angular_threshold_deg: float = 3.0
+    distance_threshold: float = 0.02
+    max_curvature: float = 0.001
+    cluster_distance: float = 0.01
+    min_cluster_size: int = 1000
+    large_plane_size: int = 10000
+
+    def __post_init__(self):
+        for name in ("min_inliers", "min_cluster_size", "large_plane_size"):
+            object.__setattr__(self, name, integer(getattr(self, name), name))
+        for name in ("angular_threshold_deg", "distance_threshold", "cluster_distance"):
+            object.__setattr__(self, name, number(getattr(self, name), name, positive=True))
+        object.__setattr__(self, "max_curvature", number(self.max_curvature, "max_curvature", minimum=0.0))
+        if self.angular_threshold_deg > 180:
+            raise ValueError(f"angular_threshold_deg must be at most 180, got {self.angular_threshold_deg}")
+
+
+def organized_connected_components(frame_or_xyz, normals,
+                                   parameters: ConnectedComponentsParameters | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Planes and object clusters by organized connected components (PCL, Trevor et al. 2013).
+
+    ``OrganizedMultiPlaneSegmentation::segmentAndRefine``, then an
+    ``OrganizedConnectedComponentSegmentation`` with a ``EuclideanClusterComparator`` over every
+    point except those of planes with more than ``large_plane_size`` inliers (PCL's
+    ``apps/src/organized_segmentation_demo.cpp``).
+
+    Parameters
+    ----------
+    frame_or_xyz : Frame or (H, W, 3) float array
+    normals : (H, W, 3) float array
+        Unit normals facing the camera (:func:`estimate_normals`).
+    parameters : ConnectedComponentsParameters, optional
+
+    Returns
+    -------
+    labels : (H, W) int32
+        0 unassigned, 1..P planes, P+1.. objects.
+    planes : (P, 4) float64
+        ``(n_x, n_y, n_z, d)`` of plane label ``i + 1`` in row i: ``n · x + d = 0``, ``|n| = 1``,
+        ``d >= 0``; least-squares fits to the plane's inliers.
+
+    References
+    ----------
+    A. J. B. Trevor, S. Gedikli, R. B. Rusu, H. I. Christensen, "Efficient organized point cloud
+    segmentation with connected components", SPME workshop, ICRA 2013.
+    """
+    xyz = _xyz_of(frame_or_xyz)
+    normals = float_image(normals, "normals", 3, xyz.shape[:2])
+    parameters = parameters or ConnectedComponentsParameters()
+    return _native.organized_connected_components(xyz, normals, **_values(parameters, ConnectedComponentsParameters))
+
+
+@dataclass(frozen=True)
+class LCCPParameters:
+    """Parameters of :func:`lccp_segmentation`, checked when built.
+
+    Parameters
+    ----------
+    voxel_resolution, seed_resolution : float
+        Supervoxel voxel size and seed spacing (metres, or transformed units with
+        ``use_single_camera_transform``).
+    color_importance, spatial_importance, normal_importance : float
+        Supervoxel distance weights.
+    use_single_camera_transform : bool
+        Voxelise in (x/z, y/z, log z), PCL's own default for organized clouds.
+    use_supervoxel_refinement : bool
+        Two refinement passes of the supervoxels.
+    concavity_tolerance_deg : float
+        Largest angle of a concave connection still merged (degrees).
+    smoothness_threshold : float
+        Step invalidation factor of LCCP's smoothness check.
+    min_segment_size : int
+        Segments of fewer supervoxels are merged into their largest neighbour.
+    use_extended_convexity, use_sanity_criterion : bool
+        LCCP's k = 1 extended convexity and sanity criterion.
+    """
+
+    voxel_resolution: float = 0.0075
+    seed_resolution: float = 0.03
+    color_importance: float = 0.0
+    spatial_importance: float = 1.0
+    normal_importance: float = 4.0
+    use_single_camera_transform: bool = True
+    use_supervoxel_refinement: bool = False
+    concavity_tolerance_deg: float = 10.0
+    smoothness_threshold: float = 0.1
+    min_segment_size: int = 0
+    use_extended_convexity: bool = False
+    use_sanity_criterion: bool = False
+
+    def __post_init__(self):
+        for key in ("voxel_resolution", "seed_resolution"):
+            object.__setattr__(self, key, number(getattr(self, key), key, positive=True))
+        for key in ("color_importance", "spatial_importance", "normal_importance", "concavity_tolerance_deg",
+                    "smoothness_threshold"):
+            object.__setattr__(self, key, number(getattr(self, key), key, minimum=0.0))
+        for key in ("use_single_camera_transform", "use_supervoxel_refinement", "use_extended_convexity",
+                    "use_sanity_criterion"):
+            object.__setattr__(self, key, boolean(getattr(self, key), key))
+        object.__setattr__(self, "min_segment_size", integer(self.min_segment_size, "min_segment_size"))
+        if self.seed_resolution < self.voxel_resolution:
+            raise ValueError(f"seed_resolution ({self.seed_resolution}) must be at least voxel_resolution "
+                             f"({self.voxel_resolution})")
+        if self.concavity_tolerance_deg > 180:
+            raise ValueError(f"concavity_tolerance_deg must be at most 180, got {self.concavity_tolerance_deg}")
+
+
+def lccp_segmentation(frame, parameters: LCCPParameters | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Locally Convex Connected Patches on supervoxels (PCL ``LCCPSegmentation`` on ``SupervoxelClustering``).
+
+    Parameters
+    ----------
+    frame : Frame
+        Its points and colours.
+    parameters : LCCPParameters, optional
+
+    Returns
+    -------
+    segments, supervoxels : (H, W) int32
+        0 where the point is invalid or in no supervoxel, else 1..K in row-major order of each
+        label's first pixel.
+
+    References
+    ----------
+    S. C. Stein, M. Schoeler, J. Papon, F. Wörgötter, "Object partitioning using local convexity", CVPR 2014.
+    J. Papon, A. Abramov, M. Schoeler, F. Wörgötter, "Voxel cloud connectivity segmentation —
+    supervoxels for point clouds", CVPR 2013.
+    """
+    if not isinstance(frame, Frame):
+        raise TypeError(f"frame must be a Frame, got {type(frame).__name__}")
+    parameters = parameters or LCCPParameters()
+    return _native.lccp_segmentation(frame.xyz, frame.color, **_values(parameters, LCCPParameters))

@@ -40,7 +40,7 @@ class SceneCut:
     Examples
     --------
     >>> from scenecut3d import SceneCut
-    >>> from scenecut3d.datasets.synthetic import default_scene
+    >>> from scenecut3d.synthetic import default_scene
     >>> seg = SceneCut()(default_scene().frame())
     >>> seg.labels.shape
     (480, 640)
@@ -132,7 +132,7 @@ def segment_pointcloud(rgbd, intrinsic=None, config: SceneCutConfig | None = Non
     Examples
     --------
     >>> import scenecut3d
-    >>> from scenecut3d.datasets.synthetic import default_scene
+    >>> from scenecut3d.synthetic import default_scene
     >>> scene = default_scene()
     >>> seg = scenecut3d.segment_pointcloud((scene.color, scene.depth), scene.intrinsics)
     >>> len(seg.planes) > 0

@@ -19,7 +19,7 @@ import time
 import pytest
 
 from scenecut3d.config import SceneCutConfig
-from scenecut3d.datasets.synthetic import generate_scene
+from scenecut3d.synthetic import generate_scene
 from scenecut3d.geometry import estimate_normals
 
 SEED = 0

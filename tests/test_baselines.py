@@ -1,4 +1,4 @@
-"""scenecut3d.baselines: every method on a ray-cast room and on generated scenes; the registry; LCCP's native checks."""
+"""scenecut3d.evaluation.baselines: every method on a ray-cast room and on generated scenes; the registry; LCCP's native checks."""
 
 from __future__ import annotations
 
@@ -8,23 +8,20 @@ import numpy as np
 import pytest
 
 from scenecut3d import _native
-from scenecut3d.baselines import (
-    BDS_LEVELS,
+from scenecut3d.evaluation import swapped_segmentation_covering
+from scenecut3d.evaluation.baselines import (
     LCCP,
     METHODS,
     FelzenszwalbHuttenlocher,
-    HorizontalCut,
     Method,
     Open3DRansacDBSCAN,
     PCLConnectedComponents,
     SceneCutMethod,
-    best_level,
-    horizontal_cut_scores,
     make_method,
     method_names,
     pcl_connected_components,
 )
-from scenecut3d.evaluation import swapped_segmentation_covering
+from scenecut3d.evaluation.bds import BDS_LEVELS, HorizontalCut, best_level, horizontal_cut_scores
 from scenecut3d.frame import Frame, Intrinsics
 from scenecut3d.geometry import estimate_normals
 

@@ -19,7 +19,7 @@ from scenecut3d import batch
 from scenecut3d.batch import SUMMARY_FILE, segment_dataset
 from scenecut3d.cli import main
 from scenecut3d.config import SceneCutConfig
-from scenecut3d.datasets.synthetic import generate_scene, write_scene
+from scenecut3d.synthetic import generate_scene, write_scene
 from scenecut3d.frame import read_image
 
 FRAMES = [f"s{seed}_{copy}" for seed in range(3) for copy in range(4)]

@@ -20,7 +20,7 @@ def run(script: str, *args, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def test_accuracy_on_a_folder_dataset(tmp_path, small_scene):
-    from scenecut3d.datasets import write_scene
+    from scenecut3d.synthetic import write_scene
 
     write_scene(small_scene, tmp_path / "frames", "room")
     out = tmp_path / "out"

@@ -263,7 +263,7 @@ def test_pipeline_end_to_end_with_an_onnx_model(sobel, small_scene, small_frame)
 def test_accuracy_benchmark_has_a_row_for_the_model_in_the_environment(tmp_path, sobel, small_scene, monkeypatch):
     from test_benchmarks import run
 
-    from scenecut3d.datasets import write_scene
+    from scenecut3d.synthetic import write_scene
 
     write_scene(small_scene, tmp_path / "frames", "room")
     monkeypatch.setenv("SCENECUT3D_BOUNDARY_MODEL", str(sobel))

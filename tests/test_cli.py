@@ -20,7 +20,7 @@ import pytest
 import trimesh
 
 from scenecut3d.cli import main
-from scenecut3d.datasets.synthetic import write_scene
+from scenecut3d.synthetic import write_scene
 from scenecut3d.frame import read_image
 
 CLI = (sys.executable, "-m", "scenecut3d.cli")

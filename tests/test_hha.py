@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from scenecut3d.boundary.hha import gravity_direction, hha_encoding
-from scenecut3d.datasets.synthetic import generate_scene
+from scenecut3d.synthetic import generate_scene
 from scenecut3d.frame import Frame, Intrinsics
 from scenecut3d.geometry import estimate_normals
 

@@ -13,7 +13,7 @@ pytest.importorskip("onnxruntime", reason="the learned detector needs onnxruntim
 from scenecut3d import SceneCut, SceneCutConfig  # noqa: E402
 from scenecut3d.boundary import OnnxBoundaryDetector  # noqa: E402
 from scenecut3d.boundary.onnx import METADATA_KEY  # noqa: E402
-from scenecut3d.datasets.randomized import training_sample  # noqa: E402
+from scenecut3d.synthetic.randomized import training_sample  # noqa: E402
 from scenecut3d.evaluation import boundary_pr_curve, boundary_prf  # noqa: E402
 from scenecut3d.frame import Frame, Intrinsics  # noqa: E402
 

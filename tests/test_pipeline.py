@@ -7,8 +7,8 @@ from scipy import ndimage as ndi
 
 import scenecut3d
 from scenecut3d import SceneCut, SceneCutConfig
-from scenecut3d.baselines import pcl_connected_components
-from scenecut3d.datasets.synthetic import generate_scene
+from scenecut3d.evaluation.baselines import pcl_connected_components
+from scenecut3d.synthetic import generate_scene
 from scenecut3d.evaluation import swapped_segmentation_covering
 
 SEEDS = (0, 1, 2, 3)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from scenecut3d import SceneCut
-from scenecut3d.baselines import pcl_connected_components
+from scenecut3d.evaluation.baselines import pcl_connected_components
 from scenecut3d.datasets.folder import read_index
 from scenecut3d.evaluation import swapped_segmentation_covering
 

@@ -432,7 +432,7 @@ MAX_RSS_KB = 2 * 1024 * 1024  # ru_maxrss is in KiB on Linux
 
 
 def test_1280x960_frame_peak_rss_below_2_gb(tmp_path):
-    from scenecut3d.datasets.synthetic import generate_scene
+    from scenecut3d.synthetic import generate_scene
 
     scene = generate_scene(0, 1280, 960)
     np.save(tmp_path / "color.npy", scene.color)

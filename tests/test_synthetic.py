@@ -1,4 +1,4 @@
-"""Tests of the procedural synthetic scenes (scenecut3d.datasets.synthetic)."""
+"""Tests of the procedural synthetic scenes (scenecut3d.synthetic)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from scenecut3d.datasets import SyntheticScene, default_scene, generate_scene, write_scene
+from scenecut3d.synthetic import SyntheticScene, default_scene, generate_scene, write_scene
 from scenecut3d.frame import Frame, Intrinsics, backproject, read_image
 
 SHAPES = ("box_", "cylinder_", "sphere_", "cone_", "torus_", "capsule_")

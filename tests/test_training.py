@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from scenecut3d import SceneCutConfig
-from scenecut3d.datasets.randomized import border_target, randomized_scene, texture_images, training_sample
-from scenecut3d.datasets.synthetic import generate_scene
+from scenecut3d.synthetic.randomized import border_target, randomized_scene, texture_images, training_sample
+from scenecut3d.synthetic import generate_scene
 from scenecut3d.evaluation import instance_boundaries
 
 SCRIPT = Path(__file__).resolve().parents[1] / "tools" / "train_boundary_model.py"

@@ -22,8 +22,8 @@ from scipy.optimize import minimize
 
 from scenecut3d import SceneCutConfig
 from scenecut3d.boundary.geometric import CUE_NAMES, GEOMETRIC_CUE_NAMES, boundary_cues, cue_features
-from scenecut3d.datasets.randomized import border_target
-from scenecut3d.datasets.synthetic import generate_scene
+from scenecut3d.synthetic.randomized import border_target
+from scenecut3d.synthetic import generate_scene
 from scenecut3d.geometry import estimate_normals
 from scenecut3d.hierarchy import reduction_factor
 

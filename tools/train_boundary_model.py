@@ -2,7 +2,7 @@
 
 Generate → train → export, from a fixed seed, on the CPU:
 
-1. ``generate``: domain-randomised frames (``scenecut3d.datasets.randomized.training_sample``) at
+1. ``generate``: domain-randomised frames (``scenecut3d.synthetic.randomized.training_sample``) at
    the pipeline's working resolution, written as ``.npz`` files under ``--data`` by several
    processes (seeds 1 000 000 + i for training, 2 000 000 + i for validation); files already
    there are kept, so an interrupted run resumes.
@@ -44,7 +44,7 @@ SEED = 0
 
 
 def _write_sample(path: Path, seed: int) -> None:
-    from scenecut3d.datasets.randomized import training_sample
+    from scenecut3d.synthetic.randomized import training_sample
 
     s = training_sample(seed)
     k = s.intrinsics
@@ -228,7 +228,7 @@ def train(train_paths, val_paths, *, steps: int, batch: int, crop: tuple[int, in
 
     import torch
 
-    from scenecut3d.datasets.randomized import border_target
+    from scenecut3d.synthetic.randomized import border_target
 
     torch.manual_seed(SEED)
     rng = np.random.default_rng(SEED)

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from ..frame import Frame
+from ..sensor import BASELINE_M
 from ._base import BoundaryMap, orientation_of
 
 __all__ = ["GeometricBoundaryDetector", "boundary_cues", "color_cues", "geometric_cues", "CUE_NAMES", "GEOMETRIC_CUE_NAMES"]
@@ -33,7 +34,6 @@ COLOR_SCALES = (1.0, 2.0, 4.0)
 GEOMETRIC_CUE_NAMES = ("disparity", "hole", "normal")
 CUE_NAMES = tuple(f"color_s{int(s)}" for s in COLOR_SCALES) + ("color_contrast",) + GEOMETRIC_CUE_NAMES
 CONTRAST_WINDOW_PX = 21
-NOMINAL_BASELINE_M = 0.075
 CUE_SMOOTHING_PX = 1.0
 
 
@@ -68,7 +68,7 @@ def geometric_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
     cues: dict[str, np.ndarray] = {}
     z = frame.depth
     valid = np.isfinite(z)
-    disparity = np.where(valid, np.float32(frame.intrinsics.fx * NOMINAL_BASELINE_M) / np.where(valid, z, 1), 0)
+    disparity = np.where(valid, np.float32(frame.intrinsics.fx * BASELINE_M) / np.where(valid, z, 1), 0)
     disparity = disparity.astype(np.float32)
     jump_u = np.abs(disparity[:, 1:] - disparity[:, :-1]) * (valid[:, 1:] & valid[:, :-1])
     jump_v = np.abs(disparity[1:, :] - disparity[:-1, :]) * (valid[1:, :] & valid[:-1, :])
@@ -123,7 +123,7 @@ class GeometricBoundaryDetector:
 
     Examples
     --------
-    >>> from scenecut3d.datasets.synthetic import default_scene
+    >>> from scenecut3d.synthetic import default_scene
     >>> from scenecut3d.geometry import estimate_normals
     >>> frame = default_scene().frame()
     >>> normals, _ = estimate_normals(frame)

@@ -82,7 +82,7 @@ def hha_encoding(frame: Frame, normals: np.ndarray, up: np.ndarray | None = None
 
     Examples
     --------
-    >>> from scenecut3d.datasets.synthetic import generate_scene
+    >>> from scenecut3d.synthetic import generate_scene
     >>> from scenecut3d.geometry import estimate_normals
     >>> frame = generate_scene(0, 160, 120).frame()
     >>> hha = hha_encoding(frame, estimate_normals(frame)[0])

@@ -77,7 +77,7 @@ def encode_inputs(frame: Frame, normals: np.ndarray, inputs: str, bgr: bool = Fa
 
     Examples
     --------
-    >>> from scenecut3d.datasets.synthetic import generate_scene
+    >>> from scenecut3d.synthetic import generate_scene
     >>> from scenecut3d.geometry import estimate_normals
     >>> frame = generate_scene(0, 160, 120).frame()
     >>> encode_inputs(frame, estimate_normals(frame)[0], "rgb+depth").shape

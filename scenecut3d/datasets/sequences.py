@@ -6,7 +6,7 @@ Every reader returns a :class:`Sequence` (a list, with ``root``, ``kind`` and ``
 ``.ground_truth()`` (None without one) and ``.kinds()``; plus ``.name`` (the frame's name in its
 dataset — file stem or TUM timestamp — which batch output folders are named after) and ``.pose``
 (camera-to-world, or None). The same folders therefore serve batch segmentation
-(:mod:`scenecut3d.batch`) and evaluation (:func:`scenecut3d.datasets.load_dataset`).
+(:mod:`scenecut3d.batch`) and evaluation (:func:`scenecut3d.evaluation.load_dataset`).
 
 Layouts
 -------
@@ -17,7 +17,7 @@ Layouts
     ``instances/``), matched by file stem (``rgb/0001.png``, ``depth/0001.png``, ``gt/0001.png``);
   - flat: ``{stem}_color.png`` (or ``_rgb``, ``_colour``), ``{stem}_depth.png`` and optional
     ``{stem}_labels.png`` (or ``_gt``, ``_instances``), as
-    :func:`scenecut3d.datasets.synthetic.write_scene` writes them.
+    :func:`scenecut3d.synthetic.write_scene` writes them.
 
   Either layout may have per-frame ``{stem}.json`` sidecars (``write_scene``'s: ``"intrinsics"``,
   ``"depth_scale"``, ``"kinds"`` — the ground-truth instance types, ``{"1": "plane"}``), an

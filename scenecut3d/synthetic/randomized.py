@@ -1,6 +1,6 @@
 """Domain-randomised training frames for the learned boundary detector.
 
-Each frame is a :func:`~scenecut3d.datasets.synthetic.generate_scene` room seen by a randomly
+Each frame is a :func:`~scenecut3d.synthetic.generate_scene` room seen by a randomly
 chosen camera (Kinect, NYU-cropped Kinect, RealSense D4xx at 640×480 or 848×480, a 320×240
 stream; focal length and principal point jittered), then post-processed image-space:
 
@@ -34,7 +34,8 @@ from ..config import SceneCutConfig
 from ..frame import Frame, Intrinsics
 from ..geometry import estimate_normals
 from ..hierarchy import reduction_factor
-from .synthetic import SyntheticScene, generate_scene
+from .scenes import SyntheticScene, generate_scene
+from .sensors import filled_depth, stereo_depth
 
 __all__ = ["TrainingSample", "randomized_scene", "training_sample", "border_target", "texture_images"]
 
@@ -47,7 +48,6 @@ _CAMERAS = (
     ("qvga", 320, 240, (255.0, 300.0), 0.1),
 )
 _DEPTH_MODELS = ("kinect", "realsense", "nyu_filled", "clean")
-_STEREO_BASELINE_M = 0.05
 _HALF_RES_P = 0.7  # probability of rendering a ≥ 640-wide camera at half its resolution
 _IMAGE_FILES = ("astronaut.png", "brick.png", "camera.png", "chelsea.png", "coffee.png", "coins.png",
                 "color.png", "grass.png", "gravel.png", "hubble_deep_field.jpg", "ihc.png", "moon.png",
@@ -281,59 +281,14 @@ def _sensor(rng, color: np.ndarray) -> np.ndarray:
 # Depth
 
 
-def _stereo_occlusion(z: np.ndarray, fx: float, baseline: float) -> np.ndarray:
-    """Pixels the second imager (``baseline`` m along +x) cannot see: left of nearer surfaces."""
-    valid = z > 0
-    disp = np.where(valid, fx * baseline / np.where(valid, z, 1.0), 0.0).astype(np.float32)
-    span = int(min(96, math.ceil(disp.max() - disp[valid].min()))) if valid.any() else 0
-    cover = np.full(z.shape, -np.inf, np.float32)
-    for k in range(1, span + 1):
-        np.maximum(cover[:, :-k], disp[:, k:] - k, out=cover[:, :-k])
-    return valid & (cover > disp + 0.5)
-
-
-def _depth_realsense(rng, scene: SyntheticScene) -> np.ndarray:
-    z = scene.clean_depth.astype(np.float64)
-    valid = z > 0
-    h, w = z.shape
-    fx = scene.intrinsics.fx
-    gain = rng.uniform(0.3, 1.5)
-    # stereo noise grows with z²: σz = z² σd / (f b), σd ≈ 0.08 px subpixel disparity error
-    sigma = z * z * 0.08 * gain / (fx * _STEREO_BASELINE_M)
-    low = cv2.resize(rng.standard_normal((h // 8 + 1, w // 8 + 1)).astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
-    noisy = z + sigma * (0.3 * rng.standard_normal(z.shape) + 0.9 * low)
-    depth = np.where(valid, noisy, 0.0)
-    depth[_stereo_occlusion(np.where(valid, z, 0.0), fx, _STEREO_BASELINE_M)] = 0.0
-    # flying pixels: a mix of the two sides at depth edges
-    jump = np.zeros((h, w), bool)
-    jump[:, 1:] |= np.abs(np.diff(z, axis=1)) > 0.04 * z[:, 1:]
-    jump[:, :-1] |= jump[:, 1:].copy()
-    fly = jump & (rng.random((h, w)) < rng.uniform(0.2, 0.7))
-    mix = rng.random((h, w))
-    right = np.roll(z, -1, axis=1)
-    depth[fly] = (mix * z + (1 - mix) * right)[fly]
-    # speckle holes, denser far away
-    depth[rng.random((h, w)) < rng.uniform(0.0, 0.001) * (1 + z)] = 0.0
-    return depth
-
-
-def _depth_nyu_filled(rng, scene: SyntheticScene) -> np.ndarray:
-    depth = scene.depth.astype(np.float32)
-    holes = (depth <= 0).astype(np.uint8)
-    if not holes.any():
-        return depth
-    filled = cv2.inpaint(depth, holes, float(rng.uniform(2.0, 6.0)), cv2.INPAINT_TELEA)
-    return np.where(scene.clean_depth > 0, filled, 0.0)
-
-
 def _depth(rng, scene: SyntheticScene, model: str) -> np.ndarray:
     """The sensor depth in metres (0 = invalid) under ``model``, plus extra holes, range cut-off and misregistration."""
     if model == "kinect":
         depth = scene.depth.astype(np.float64)
     elif model == "realsense":
-        depth = _depth_realsense(rng, scene)
+        depth = stereo_depth(rng, scene)
     elif model == "nyu_filled":
-        depth = _depth_nyu_filled(rng, scene).astype(np.float64)
+        depth = filled_depth(rng, scene).astype(np.float64)
     else:
         z = scene.clean_depth.astype(np.float64)
         depth = z + rng.uniform(0.0, 0.003) * z * z * rng.standard_normal(z.shape)

@@ -27,8 +27,8 @@ name                      method
 
 Examples
 --------
->>> from scenecut3d.baselines import make_method
->>> from scenecut3d.datasets import default_scene
+>>> from scenecut3d.evaluation.baselines import make_method
+>>> from scenecut3d.synthetic import default_scene
 >>> frame = default_scene().frame()
 >>> labels = make_method("fh")(frame)
 >>> labels.shape, labels.dtype
@@ -37,18 +37,19 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Callable, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from scenecut3d import _native
-from scenecut3d.frame import Frame, as_frame
-from scenecut3d.geometry import _float_image, _integer, _number, _xyz_of, estimate_normals
+from .._validate import float_image, integer, number
+from ..frame import Frame, as_frame
+from ..geometry import (ConnectedComponentsParameters, LCCPParameters, estimate_normals, lccp_segmentation,
+                        organized_connected_components)
+from .bds import HorizontalCut
 
 __all__ = ["Method", "METHODS", "make_method", "method_names", "SceneCutMethod", "PCLConnectedComponents",
-           "pcl_connected_components", "FelzenszwalbHuttenlocher", "Open3DRansacDBSCAN", "HorizontalCut", "LCCP",
-           "BDS_LEVELS", "horizontal_cut_scores", "best_level"]
+           "pcl_connected_components", "FelzenszwalbHuttenlocher", "Open3DRansacDBSCAN", "LCCP"]
 
 
 @runtime_checkable
@@ -64,14 +65,8 @@ def _frame(frame) -> Frame:
     return frame if isinstance(frame, Frame) else as_frame(frame)
 
 
-def _bool(value, name: str) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be True or False, got {value!r}")
-    return bool(value)
-
-
 # ------------------------------------------------------------------------------------------------
-# scenecut3d and its own UCM
+# scenecut3d
 
 
 class SceneCutMethod:
@@ -103,86 +98,6 @@ class SceneCutMethod:
 
     def __repr__(self) -> str:
         return "SceneCutMethod()"
-
-
-#: UCM levels the benchmarks search for the best dataset scale: 0.02, 0.04, ..., 0.90.
-BDS_LEVELS = tuple(round(0.02 * k, 2) for k in range(1, 46))
-
-
-class HorizontalCut:
-    """One horizontal cut of scenecut3d's own Ultrametric Contour Map at a fixed ``level``.
-
-    With the level that maximises the mean covering over a dataset (:func:`best_level`, chosen on
-    the ground truth: an oracle), this is the SceneCut paper's "BDS horizontal cut" row of Table I
-    (the best dataset scale; 0.3 for the paper's boundaries on NYU, the default here). The cut
-    merges every pair of regions whose UCM contour is below ``level``; labels are 1..K.
-
-    Parameters
-    ----------
-    level : float
-        UCM level in [0, 1].
-    config : SceneCutConfig, optional
-        The pipeline that builds the UCM.
-
-    Examples
-    --------
-    >>> cut = HorizontalCut(0.3)                                    # doctest: +SKIP
-    >>> labels = cut(frame)                                         # doctest: +SKIP
-    >>> labels = cut.cut(seg)         # reuse a Segmentation's hierarchy (no second pipeline run)  # doctest: +SKIP
-    """
-
-    name: ClassVar[str] = "bds"
-
-    def __init__(self, level: float = 0.3, config=None):
-        level = _number(level, "level", minimum=0.0)
-        if level > 1:
-            raise ValueError(f"level must be in [0, 1], got {level}")
-        self.level = level
-        self._method = SceneCutMethod(config)
-
-    def cut(self, segmentation_or_hierarchy) -> np.ndarray:
-        """Labels of the cut of an existing :class:`~scenecut3d.segmentation.Segmentation` or :class:`~scenecut3d.hierarchy.Hierarchy`."""
-        hierarchy = getattr(segmentation_or_hierarchy, "hierarchy", segmentation_or_hierarchy)
-        return hierarchy.horizontal_cut(self.level)
-
-    def __call__(self, frame) -> np.ndarray:
-        return self.cut(self._method.segment(frame))
-
-    def __repr__(self) -> str:
-        return f"HorizontalCut(level={self.level})"
-
-
-def horizontal_cut_scores(segmentation_or_hierarchy, gt: np.ndarray, levels=BDS_LEVELS, void=0) -> list[dict]:
-    """:func:`scenecut3d.evaluation.evaluate` of the horizontal cut at every level of ``levels`` (one frame)."""
-    from scenecut3d.evaluation import evaluate
-
-    hierarchy = getattr(segmentation_or_hierarchy, "hierarchy", segmentation_or_hierarchy)
-    return [evaluate(hierarchy.horizontal_cut(float(level)), gt, void) for level in levels]
-
-
-def best_level(scores_per_frame, levels=BDS_LEVELS, metric: str = "ssc") -> tuple[float, list[float]]:
-    """The level whose mean ``metric`` over the frames is highest (the "best dataset scale").
-
-    Parameters
-    ----------
-    scores_per_frame : sequence of sequences of dict
-        Per frame, :func:`horizontal_cut_scores` at every level of ``levels``.
-
-    Returns
-    -------
-    level : float
-        The best level (the lowest one on ties).
-    curve : list of float
-        Mean ``metric`` at every level.
-    """
-    scores_per_frame = list(scores_per_frame)
-    if not scores_per_frame:
-        raise ValueError("best_level needs at least one frame")
-    levels = [float(v) for v in levels]
-    if any(len(s) != len(levels) for s in scores_per_frame):
-        raise ValueError("every frame needs one score per level")
-    curve = [float(np.mean([s[i][metric] for s in scores_per_frame])) for i in range(len(levels))]
-    return levels[int(np.argmax(curve))], curve
 
 
 # ------------------------------------------------------------------------------------------------
@@ -226,11 +141,11 @@ class FelzenszwalbHuttenlocher:
     name: ClassVar[str] = "fh"
 
     def __post_init__(self):
-        object.__setattr__(self, "scale", _number(self.scale, "scale", positive=True))
-        object.__setattr__(self, "sigma", _number(self.sigma, "sigma", minimum=0.0))
-        object.__setattr__(self, "min_size", _integer(self.min_size, "min_size"))
+        object.__setattr__(self, "scale", number(self.scale, "scale", positive=True))
+        object.__setattr__(self, "sigma", number(self.sigma, "sigma", minimum=0.0))
+        object.__setattr__(self, "min_size", integer(self.min_size, "min_size"))
         if self.working_max_pixels is not None:
-            object.__setattr__(self, "working_max_pixels", _integer(self.working_max_pixels, "working_max_pixels", 1))
+            object.__setattr__(self, "working_max_pixels", integer(self.working_max_pixels, "working_max_pixels", 1))
 
     def __call__(self, frame) -> np.ndarray:
         from skimage.segmentation import felzenszwalb
@@ -306,10 +221,10 @@ class Open3DRansacDBSCAN:
 
     def __post_init__(self):
         for key in ("distance_threshold", "voxel_size", "dbscan_eps"):
-            object.__setattr__(self, key, _number(getattr(self, key), key, positive=True))
+            object.__setattr__(self, key, number(getattr(self, key), key, positive=True))
         for key, low in (("ransac_n", 3), ("num_iterations", 1), ("ransac_points", 3), ("max_planes", 0),
                          ("min_plane_points", 1), ("dbscan_min_points", 1), ("seed", 0)):
-            object.__setattr__(self, key, _integer(getattr(self, key), key, low))
+            object.__setattr__(self, key, integer(getattr(self, key), key, low))
         if self.ransac_points < self.ransac_n:
             raise ValueError(f"ransac_points must be at least ransac_n ({self.ransac_n}), got {self.ransac_points}")
 
@@ -370,7 +285,7 @@ class Open3DRansacDBSCAN:
 
 
 @dataclass(frozen=True)
-class LCCP:
+class LCCP(LCCPParameters):
     """Locally Convex Connected Patches on supervoxels (PCL ``LCCPSegmentation`` on ``SupervoxelClustering``).
 
     Supervoxels (voxel cloud connectivity segmentation, Papon et al. 2013) of the organized
@@ -385,24 +300,7 @@ class LCCP:
     Labels: 1..K segments in row-major order of their first pixel, 0 for invalid points and
     points that no supervoxel reached. Runs in C++ with the GIL released.
 
-    Parameters
-    ----------
-    voxel_resolution, seed_resolution : float
-        Supervoxel voxel size and seed spacing (metres, or transformed units, see above).
-    color_importance, spatial_importance, normal_importance : float
-        Supervoxel distance weights.
-    use_single_camera_transform : bool
-        See above.
-    use_supervoxel_refinement : bool
-        Two refinement passes of the supervoxels.
-    concavity_tolerance_deg : float
-        Largest angle of a concave connection still merged (degrees).
-    smoothness_threshold : float
-        Step invalidation factor of LCCP's smoothness check.
-    min_segment_size : int
-        Segments of fewer supervoxels are merged into their largest neighbour.
-    use_extended_convexity, use_sanity_criterion : bool
-        LCCP's k = 1 extended convexity and sanity criterion.
+    Parameters: those of :class:`~scenecut3d.geometry.LCCPParameters`.
 
     References
     ----------
@@ -411,48 +309,18 @@ class LCCP:
     supervoxels for point clouds", CVPR 2013.
     """
 
-    voxel_resolution: float = 0.0075
-    seed_resolution: float = 0.03
-    color_importance: float = 0.0
-    spatial_importance: float = 1.0
-    normal_importance: float = 4.0
-    use_single_camera_transform: bool = True
-    use_supervoxel_refinement: bool = False
-    concavity_tolerance_deg: float = 10.0
-    smoothness_threshold: float = 0.1
-    min_segment_size: int = 0
-    use_extended_convexity: bool = False
-    use_sanity_criterion: bool = False
-
     name: ClassVar[str] = "lccp"
-
-    def __post_init__(self):
-        for key in ("voxel_resolution", "seed_resolution"):
-            object.__setattr__(self, key, _number(getattr(self, key), key, positive=True))
-        for key in ("color_importance", "spatial_importance", "normal_importance", "concavity_tolerance_deg",
-                    "smoothness_threshold"):
-            object.__setattr__(self, key, _number(getattr(self, key), key, minimum=0.0))
-        for key in ("use_single_camera_transform", "use_supervoxel_refinement", "use_extended_convexity",
-                    "use_sanity_criterion"):
-            object.__setattr__(self, key, _bool(getattr(self, key), key))
-        object.__setattr__(self, "min_segment_size", _integer(self.min_segment_size, "min_segment_size"))
-        if self.seed_resolution < self.voxel_resolution:
-            raise ValueError(f"seed_resolution ({self.seed_resolution}) must be at least voxel_resolution "
-                             f"({self.voxel_resolution})")
-        if self.concavity_tolerance_deg > 180:
-            raise ValueError(f"concavity_tolerance_deg must be at most 180, got {self.concavity_tolerance_deg}")
 
     def segment(self, frame) -> tuple[np.ndarray, np.ndarray]:
         """(segments, supervoxels): two (H, W) int32 label images (0 = no point / no supervoxel)."""
-        frame = _frame(frame)
-        return _native.lccp_segmentation(frame.xyz, frame.color, **asdict(self))
+        return lccp_segmentation(_frame(frame), self)
 
     def __call__(self, frame) -> np.ndarray:
         return self.segment(frame)[0]
 
 
 @dataclass(frozen=True)
-class PCLConnectedComponents:
+class PCLConnectedComponents(ConnectedComponentsParameters):
     """Planes and object clusters by organized connected components (PCL, Trevor et al. 2013).
 
     The pipeline of PCL's ``apps/src/organized_segmentation_demo.cpp``:
@@ -473,20 +341,8 @@ class PCLConnectedComponents:
 
     Parameters
     ----------
-    min_inliers : int
-        Smallest plane (points). PCL's demo: 10000 for planes, 1000 for clusters.
-    angular_threshold_deg : float
-        Largest angle between neighbouring normals within a plane.
-    distance_threshold : float
-        Largest difference of plane offsets between neighbours (metres, scaled by z²).
-    max_curvature : float
-        Largest curvature (λ0 / Σλ) of a plane's points.
-    cluster_distance : float
-        Largest distance between neighbouring points of one object (metres).
-    min_cluster_size : int
-        Smallest object (points).
-    large_plane_size : int
-        Planes with more inliers than this are excluded from the object clustering.
+    **parameters
+        Those of :class:`~scenecut3d.geometry.ConnectedComponentsParameters`, and:
     normal_smoothing_size, max_depth_change_factor : float
         Normal estimation parameters used when no normals are passed (PCL defaults 10 and 0.02;
         the demo uses 20, which on clean data lets planes leak across smoothed creases).
@@ -504,25 +360,13 @@ class PCLConnectedComponents:
     >>> labels, planes = method.segment(frame)                          # doctest: +SKIP
     """
 
-    min_inliers: int = 1000
-    angular_threshold_deg: float = 3.0
-    distance_threshold: float = 0.02
-    max_curvature: float = 0.001
-    cluster_distance: float = 0.01
-    min_cluster_size: int = 1000
-    large_plane_size: int = 10000
     normal_smoothing_size: float = 10.0
     max_depth_change_factor: float = 0.02
 
     def __post_init__(self):
-        for name in ("min_inliers", "min_cluster_size", "large_plane_size"):
-            object.__setattr__(self, name, _integer(getattr(self, name), name))
-        for name in ("angular_threshold_deg", "distance_threshold", "cluster_distance",
-                     "normal_smoothing_size", "max_depth_change_factor"):
-            object.__setattr__(self, name, _number(getattr(self, name), name, positive=True))
-        object.__setattr__(self, "max_curvature", _number(self.max_curvature, "max_curvature", minimum=0.0))
-        if self.angular_threshold_deg > 180:
-            raise ValueError(f"angular_threshold_deg must be at most 180, got {self.angular_threshold_deg}")
+        super().__post_init__()
+        for name in ("normal_smoothing_size", "max_depth_change_factor"):
+            object.__setattr__(self, name, number(getattr(self, name), name, positive=True))
 
     name: ClassVar[str] = "pcl"
 
@@ -544,14 +388,11 @@ class PCLConnectedComponents:
             ``(n_x, n_y, n_z, d)`` of plane label ``i + 1`` in row i: ``n · x + d = 0``, ``|n| = 1``,
             ``d >= 0`` (the camera on the positive side); least-squares fits to the plane's inliers.
         """
-        xyz = _xyz_of(frame, "frame")
+        xyz = frame.xyz if isinstance(frame, Frame) else float_image(frame, "frame")
         if normals is None:
             normals, _ = estimate_normals(xyz, max_depth_change_factor=self.max_depth_change_factor,
                                           smoothing_size=self.normal_smoothing_size)
-        else:
-            normals = _float_image(normals, "normals", 3, xyz.shape[:2])
-        params = {k: v for k, v in asdict(self).items() if k not in ("normal_smoothing_size", "max_depth_change_factor")}
-        return _native.organized_connected_components(xyz, normals, **params)
+        return organized_connected_components(xyz, normals, self)
 
     def __call__(self, frame, normals=None) -> np.ndarray:
         """Labels of a frame (see :meth:`segment`)."""

@@ -1,0 +1,73 @@
+"""Argument checks shared by every module: each raises a TypeError (wrong kind) or a ValueError
+(wrong value) that names the argument and what it got."""
+
+from __future__ import annotations
+
+import numbers
+import operator
+
+import numpy as np
+
+#: Largest image the package accepts (2**28 pixels); the native core indexes pixels with int32.
+MAX_PIXELS = 1 << 28
+
+
+def boolean(value, name: str) -> bool:
+    """``value`` as a bool; only ``True``/``False`` (and numpy's) are accepted."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def number(value, name: str, *, positive: bool = False, minimum: float | None = None,
+           maximum: float | None = None) -> float:
+    """``value`` as a finite float, optionally > 0 and within [``minimum``, ``maximum``]; bools are refused."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {type(value).__name__}")
+    value = float(value)
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    if positive and value <= 0:
+        raise ValueError(f"{name} must be positive, got {value}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be <= {maximum}, got {value}")
+    return value
+
+
+def integer(value, name: str, minimum: int | None = 0) -> int:
+    """``value`` as an int (anything with ``__index__``), at least ``minimum``; bools are refused."""
+    if isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be an integer, got bool")
+    try:
+        value = operator.index(value)
+    except TypeError:
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}") from None
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    return value
+
+
+def image_shape(array: np.ndarray, name: str, channels: int | None, shape: tuple[int, int] | None = None) -> None:
+    """Refuse an array that is not (H, W) (``channels`` None) or (H, W, channels), is larger than
+    :data:`MAX_PIXELS`, or is not ``shape`` (the frame's (H, W)) when given."""
+    expected = "(H, W)" if channels is None else f"(H, W, {channels})"
+    ok = array.ndim == 2 if channels is None else array.ndim == 3 and array.shape[2] == channels
+    if not ok:
+        raise ValueError(f"{name} must have shape {expected}, got {array.shape}")
+    if array.shape[0] * array.shape[1] > MAX_PIXELS:
+        raise ValueError(f"{name} has {array.shape[0] * array.shape[1]} pixels; at most {MAX_PIXELS} (2**28) are supported")
+    if shape is not None and tuple(array.shape[:2]) != tuple(shape):
+        raise ValueError(f"{name} is {array.shape[1]}×{array.shape[0]} but xyz is {shape[1]}×{shape[0]}")
+
+
+def float_image(value, name: str, channels: int | None = 3, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """``value`` as a C-contiguous float32 (H, W[, channels]) array; any real floating dtype is accepted."""
+    if hasattr(value, "xyz") and hasattr(value, "intrinsics"):
+        raise TypeError(f"{name} must be an array, got a Frame")
+    array = np.asarray(value)
+    if array.dtype == object or not np.issubdtype(array.dtype, np.floating):
+        raise TypeError(f"{name} must be a floating-point array, got dtype {array.dtype}")
+    image_shape(array, name, channels, shape)
+    return np.ascontiguousarray(array, dtype=np.float32)

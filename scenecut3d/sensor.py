@@ -1,0 +1,39 @@
+"""Depth-sensor model: the Kinect-type structured-light camera the pipeline and the generators assume.
+
+The pipeline widens its plane tolerances by the sensor's axial noise and turns depth into
+disparity with the nominal baseline; the scene generators simulate the same sensor.
+
+References
+----------
+.. [1] C. V. Nguyen, S. Izadi and D. Lovell, "Modeling Kinect sensor noise for improved 3D
+   reconstruction and tracking," 3DIMPVT 2012 (Eq. 5: the axial noise).
+.. [2] K. Khoshelham and S. O. Elberink, "Accuracy and resolution of Kinect depth data for indoor
+   mapping applications," Sensors 12(2), 2012 (baseline, disparity step).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["BASELINE_M", "DISPARITY_FOCAL_PX", "DISPARITY_STEP_PX", "RANGE_M", "axial_noise"]
+
+#: Projector–camera baseline (m), along the camera's +x axis.
+BASELINE_M = 0.075
+#: Focal length (px) of the disparity sensor, whatever the colour image's resolution.
+DISPARITY_FOCAL_PX = 575.0
+#: Disparity quantisation step (px): 1/8 sub-pixel.
+DISPARITY_STEP_PX = 1.0 / 8.0
+#: Working range (m): nearer or farther, the sensor gives no depth.
+RANGE_M = (0.4, 8.0)
+
+
+def axial_noise(z):
+    """Axial depth noise σ(z) = 0.0012 + 0.0019 (z − 0.4)² m at depth ``z`` m ([1]_, Eq. 5).
+
+    Examples
+    --------
+    >>> from scenecut3d.sensor import axial_noise
+    >>> round(float(axial_noise(0.4)), 4), round(float(axial_noise(2.4)), 4)
+    (0.0012, 0.0088)
+    """
+    return 0.0012 + 0.0019 * (np.asarray(z) - 0.4) ** 2
