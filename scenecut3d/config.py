@@ -78,8 +78,8 @@ class SceneCutConfig:
         planes: a region is a plane when its mean −log g is below −log(scale · f). It depends on
         the boundary detector, since f grows with the contrast ``|b_ex − b_in|`` of the UCM levels
         the detector's map produces. None (default): the detector's own calibration, its
-        ``objectness_scale`` attribute (an ONNX model's metadata), else
-        ``energies.DEFAULT_OBJECTNESS_SCALE`` = 0.25. That 0.25 is for the hand-crafted detector:
+        ``objectness_scale`` attribute (an ONNX model's metadata; the hand-crafted
+        detector's and ``boundary.DEFAULT_OBJECTNESS_SCALE``: 0.25), resolved once by ``SceneCut``. That 0.25 is for the hand-crafted detector:
         with the self-calibrated σ's above, a well-fitted plane costs about 1.5 per pixel, so
         −log 0.25 = 1.39 lets planes win where they fit; 1 → 0.25 raised the share of
         ground-truth plane pixels labelled "plane" from 0.68 to 0.84 (synthetic) and 0.31 to 0.55

@@ -20,12 +20,7 @@ from .geometry import RegionMoments, detect_planes, region_moments
 from .hierarchy import Hierarchy
 from .sensor import axial_noise
 
-__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone",
-           "DEFAULT_OBJECTNESS_SCALE"]
-
-#: ``SceneCutConfig.objectness_scale`` when neither the config nor the boundary detector sets it
-#: (calibrated for the hand-crafted detector; see the config's docstring).
-DEFAULT_OBJECTNESS_SCALE = 0.25
+__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone"]
 
 
 def hsv_cone(rgb: np.ndarray) -> np.ndarray:
@@ -342,8 +337,10 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     normal_sigmas = np.maximum(config.sigma_n, config.normal_spread * np.sqrt(np.maximum(own_bend, 0)))
     plane_score = plane_log_likelihood(moments, candidates, candidate_colors, normal_sigmas, color_sigmas, config)
 
-    scale = DEFAULT_OBJECTNESS_SCALE if config.objectness_scale is None else config.objectness_scale
-    f = scale * objectness(hierarchy.altitudes, tree.parents(), config.l_mid, config.sigma_l)
+    if config.objectness_scale is None:
+        raise ValueError("config.objectness_scale is None: it is the boundary detector's calibration, which SceneCut "
+                         "resolves; pass a config with it set (e.g. GeometricBoundaryDetector.objectness_scale)")
+    f = config.objectness_scale * objectness(hierarchy.altitudes, tree.parents(), config.l_mid, config.sigma_l)
     n_pixels = frame.shape[0] * frame.shape[1]
     size_ok = (pixels >= config.scaled("min_object_pixels", n_pixels)) & (pixels <= config.scaled("max_object_pixels", n_pixels))
     f = np.where(size_ok, f, config.min_objectness)

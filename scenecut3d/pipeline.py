@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from concurrent.futures import ThreadPoolExecutor
 
-from .boundary import BoundaryDetector, detector_from_config
+from .boundary import DEFAULT_OBJECTNESS_SCALE, BoundaryDetector, detector_from_config
 from .config import SceneCutConfig
 from .energies import propose_planes, score_nodes
 from .frame import as_frame
@@ -34,8 +34,9 @@ class SceneCut:
     boundary_detector : callable, optional
         ``detector(frame, normals) -> BoundaryMap``; defaults to the detector that
         ``config.boundary_model`` names (:func:`scenecut3d.boundary.detector_from_config`), built
-        once here. A detector with an ``objectness_scale`` attribute calibrates Eq. 7 when
-        ``config.objectness_scale`` is None; ``self.config`` then holds the value used.
+        once here. When ``config.objectness_scale`` is None, the detector's ``objectness_scale``
+        calibrates Eq. 7 (:data:`~scenecut3d.boundary.DEFAULT_OBJECTNESS_SCALE` for a detector
+        without one); ``self.config`` holds the value used.
 
     Examples
     --------
@@ -51,9 +52,8 @@ class SceneCut:
             raise TypeError(f"config must be a SceneCutConfig, got {type(config).__name__}")
         config = config or SceneCutConfig()
         self.boundary_detector = boundary_detector or detector_from_config(config)
-        calibration = getattr(self.boundary_detector, "objectness_scale", None)
-        if config.objectness_scale is None and calibration is not None:
-            config = config.replace(objectness_scale=calibration)  # the detector's calibration of Eq. 7
+        if config.objectness_scale is None:  # the detector's calibration of Eq. 7
+            config = config.replace(objectness_scale=getattr(self.boundary_detector, "objectness_scale", DEFAULT_OBJECTNESS_SCALE))
         self.config = config
 
     def __call__(self, data, intrinsic=None, depth_scale: float | None = None) -> Segmentation:

@@ -15,7 +15,7 @@ import _onnx_models as models  # noqa: E402
 
 import scenecut3d  # noqa: E402
 from scenecut3d import SceneCut, SceneCutConfig  # noqa: E402
-from scenecut3d.boundary import GeometricBoundaryDetector, OnnxBoundaryDetector, detector_from_config  # noqa: E402
+from scenecut3d.boundary import DEFAULT_OBJECTNESS_SCALE, GeometricBoundaryDetector, OnnxBoundaryDetector, detector_from_config  # noqa: E402
 from scenecut3d.boundary.onnx import encode_inputs  # noqa: E402
 from scenecut3d.evaluation import evaluate, instance_boundaries  # noqa: E402
 from scenecut3d.frame import Frame  # noqa: E402
@@ -279,7 +279,8 @@ def test_the_detector_calibrates_the_objectness_unless_the_config_does(tmp_path)
     model = models.sobel_model(tmp_path / "cal.onnx", metadata={"objectness_scale": 0.05})
     assert SceneCut(SceneCutConfig(boundary_model=str(model))).config.objectness_scale == 0.05
     assert SceneCut(SceneCutConfig(boundary_model=str(model), objectness_scale=0.5)).config.objectness_scale == 0.5
-    assert SceneCut(SceneCutConfig(boundary_model="geometric")).config.objectness_scale is None  # the default 0.25
+    assert SceneCut(SceneCutConfig(boundary_model="geometric")).config.objectness_scale == GeometricBoundaryDetector.objectness_scale == 0.25
+    assert SceneCut(boundary_detector=lambda frame, normals: None).config.objectness_scale == DEFAULT_OBJECTNESS_SCALE  # no calibration
     assert SceneCut().config.objectness_scale == 0.02  # the shipped model's metadata
     with pytest.raises(ValueError, match="objectness_scale"):
         OnnxBoundaryDetector(model, objectness_scale=0.0)

@@ -10,9 +10,15 @@ import pytest
 
 from scenecut3d.boundary import GeometricBoundaryDetector
 from scenecut3d.config import SceneCutConfig
-from scenecut3d.energies import DEFAULT_OBJECTNESS_SCALE, hsv_cone, objectness, plane_log_likelihood, propose_planes, score_nodes
+from scenecut3d.energies import hsv_cone, objectness, plane_log_likelihood, propose_planes, score_nodes
 from scenecut3d.geometry import region_moments
 from scenecut3d.hierarchy import build_hierarchy
+
+
+def geometric_config(**params) -> SceneCutConfig:
+    """A config with the hand-crafted detector's calibration of Eq. 7, as SceneCut resolves it."""
+    params.setdefault("objectness_scale", GeometricBoundaryDetector.objectness_scale)
+    return SceneCutConfig(**params)
 
 
 def kinect_noise(z):
@@ -36,12 +42,12 @@ def leaves_under(tree, node):
 
 @pytest.fixture(scope="module")
 def hierarchy(small_frame, small_normals):
-    return build_hierarchy(GeometricBoundaryDetector()(small_frame, small_normals), SceneCutConfig())
+    return build_hierarchy(GeometricBoundaryDetector()(small_frame, small_normals), geometric_config())
 
 
 @pytest.fixture(scope="module")
 def scores(small_frame, small_normals, hierarchy):
-    config = SceneCutConfig()
+    config = geometric_config()
     return score_nodes(small_frame, small_normals, hierarchy, config, propose_planes(small_frame, small_normals, config))
 
 
@@ -94,7 +100,7 @@ def direct_log_likelihood(xyz, normals, colors, mask, plane, plane_color, sigma_
 @pytest.mark.parametrize("depth_noise", [True, False])
 def test_plane_log_likelihood_equals_per_pixel_sum(random_regions, small_scene, depth_noise):
     xyz, normals, colors, labels, n_regions = random_regions
-    config = SceneCutConfig(depth_noise=depth_noise)
+    config = geometric_config(depth_noise=depth_noise)
     planes, plane_colors, normal_sigmas, color_sigmas = _planes_to_score(small_scene, np.random.default_rng(3))
     moments = region_moments(xyz, normals, colors, labels, n_regions)
     got = plane_log_likelihood(moments, planes, plane_colors, normal_sigmas, color_sigmas, config)
@@ -113,14 +119,14 @@ def test_depth_noise_widens_sigma_d_only_on_the_distance_term(random_regions, sm
     xyz, normals, colors, labels, n_regions = random_regions
     planes, plane_colors, normal_sigmas, color_sigmas = _planes_to_score(small_scene, np.random.default_rng(4))
     moments = region_moments(xyz, normals, colors, labels, n_regions)
-    paper = plane_log_likelihood(moments, planes, plane_colors, normal_sigmas, color_sigmas, SceneCutConfig(depth_noise=False))
-    widened = plane_log_likelihood(moments, planes, plane_colors, normal_sigmas, color_sigmas, SceneCutConfig(depth_noise=True))
+    paper = plane_log_likelihood(moments, planes, plane_colors, normal_sigmas, color_sigmas, geometric_config(depth_noise=False))
+    widened = plane_log_likelihood(moments, planes, plane_colors, normal_sigmas, color_sigmas, geometric_config(depth_noise=True))
     # A wider σd can only raise the likelihood; with huge σn and σc only the distance term is left,
     # and the ratio of the two is the ratio of the σd² used.
     assert (widened[:-1] > paper[:-1]).all()
     huge = np.full(len(planes), 1e12)
-    d_paper = plane_log_likelihood(moments, planes, plane_colors, huge, huge, SceneCutConfig(depth_noise=False))
-    d_widened = plane_log_likelihood(moments, planes, plane_colors, huge, huge, SceneCutConfig(depth_noise=True))
+    d_paper = plane_log_likelihood(moments, planes, plane_colors, huge, huge, geometric_config(depth_noise=False))
+    d_widened = plane_log_likelihood(moments, planes, plane_colors, huge, huge, geometric_config(depth_noise=True))
     for r in range(n_regions - 1):
         z = xyz[labels == r][:, 2]
         rms_z = np.sqrt(np.nanmean(z.astype(np.float64) ** 2))
@@ -191,10 +197,10 @@ def test_objectness_does_not_modify_the_altitudes():
 
 
 def test_size_limits_give_min_objectness(scores, hierarchy):
-    config = SceneCutConfig()
+    config = geometric_config()
     n_pixels = 320 * 240
     low, high = 1000 * n_pixels // (640 * 480), 150_000 * n_pixels // (640 * 480)  # scaled from 640×480
-    raw = DEFAULT_OBJECTNESS_SCALE * objectness(hierarchy.altitudes, hierarchy.parents, config.l_mid, config.sigma_l)
+    raw = GeometricBoundaryDetector.objectness_scale * objectness(hierarchy.altitudes, hierarchy.parents, config.l_mid, config.sigma_l)
     small, large = scores.pixels < low, scores.pixels > high
     assert small.any() and large.any() and (~small & ~large).any()
     assert (scores.objectness[small | large] == config.min_objectness).all()
@@ -207,14 +213,14 @@ def test_size_limits_give_min_objectness(scores, hierarchy):
 def test_size_limits_follow_the_config(small_frame, small_normals, hierarchy, scores):
     raw = objectness(hierarchy.altitudes, hierarchy.parents)
     unlimited = score_nodes(small_frame, small_normals, hierarchy,
-                            SceneCutConfig(min_object_pixels=0, max_object_pixels=10**9, pcl_plane_candidates=False))
-    np.testing.assert_array_equal(unlimited.objectness, DEFAULT_OBJECTNESS_SCALE * raw)
+                            geometric_config(min_object_pixels=0, max_object_pixels=10**9, pcl_plane_candidates=False))
+    np.testing.assert_array_equal(unlimited.objectness, GeometricBoundaryDetector.objectness_scale * raw)
     # objectness_scale multiplies f(R) of Eq. 7 (1 is the paper's)
-    paper = score_nodes(small_frame, small_normals, hierarchy, SceneCutConfig(
+    paper = score_nodes(small_frame, small_normals, hierarchy, geometric_config(
         min_object_pixels=0, max_object_pixels=10**9, pcl_plane_candidates=False, objectness_scale=1.0))
     np.testing.assert_array_equal(paper.objectness, raw)
     # min_object_pixels is given at 640×480: 4000 there is 1000 pixels of this 320×240 frame.
-    stricter = score_nodes(small_frame, small_normals, hierarchy, SceneCutConfig(min_object_pixels=4000, pcl_plane_candidates=False))
+    stricter = score_nodes(small_frame, small_normals, hierarchy, geometric_config(min_object_pixels=4000, pcl_plane_candidates=False))
     between = (scores.pixels >= 250) & (scores.pixels < 1000) & (scores.objectness > 1e-3)
     assert between.any()
     assert (stricter.objectness[between] == 1e-3).all()
@@ -263,8 +269,8 @@ def test_candidates_include_the_floor_and_table_top(small_frame, small_normals, 
     if use_pcl:
         candidates = scores.candidates
     else:
-        candidates = score_nodes(small_frame, small_normals, hierarchy, SceneCutConfig(pcl_plane_candidates=False)).candidates
-    assert 1 <= len(candidates) <= SceneCutConfig().max_plane_candidates
+        candidates = score_nodes(small_frame, small_normals, hierarchy, geometric_config(pcl_plane_candidates=False)).candidates
+    assert 1 <= len(candidates) <= geometric_config().max_plane_candidates
     np.testing.assert_allclose(np.linalg.norm(candidates[:, :3], axis=1), 1, atol=1e-9)
     found = {}
     for iid, name in small_scene.names.items():
@@ -279,14 +285,14 @@ def test_no_two_candidates_are_the_same_plane(scores):
     c = scores.candidates
     for i in range(len(c)):
         for j in range(i + 1, len(c)):
-            same_direction = angle_deg(c[i, :3], c[j, :3]) <= SceneCutConfig().duplicate_plane_angle
-            assert not (same_direction and abs(c[i, 3] - c[j, 3]) <= SceneCutConfig().sigma_d), (i, j, c[i], c[j])
+            same_direction = angle_deg(c[i, :3], c[j, :3]) <= geometric_config().duplicate_plane_angle
+            assert not (same_direction and abs(c[i, 3] - c[j, 3]) <= geometric_config().sigma_d), (i, j, c[i], c[j])
 
 
 def test_node_candidates_are_not_redundant(small_frame, small_normals, hierarchy):
     """The documented duplicate rule, from each candidate node's own pixels: a later candidate is never
     explained by an earlier one (normals within ``duplicate_plane_angle`` and RMS within σd, widened)."""
-    config = SceneCutConfig(pcl_plane_candidates=False)
+    config = geometric_config(pcl_plane_candidates=False)
     s = score_nodes(small_frame, small_normals, hierarchy, config)
     assert (s.candidate_nodes >= 0).all() and len(s.candidates) >= 2
     points = []

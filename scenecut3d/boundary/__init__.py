@@ -6,12 +6,12 @@ only reads the :class:`BoundaryMap`, so a learned model plugs in without other c
 
 from importlib import resources
 
-from ._base import BoundaryDetector, BoundaryMap
+from ._base import DEFAULT_OBJECTNESS_SCALE, BoundaryDetector, BoundaryMap
 from .geometric import GeometricBoundaryDetector
 from .onnx import OnnxBoundaryDetector
 
 __all__ = ["BoundaryDetector", "BoundaryMap", "GeometricBoundaryDetector", "OnnxBoundaryDetector", "detector_from_config",
-           "default_model_path"]
+           "default_model_path", "DEFAULT_OBJECTNESS_SCALE"]
 
 
 def default_model_path():

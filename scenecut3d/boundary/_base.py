@@ -8,6 +8,10 @@ import numpy as np
 
 from ..frame import Frame
 
+#: Eq. 7's objectness scale of a detector that has no calibration of its own: the hand-crafted
+#: detector's (see ``SceneCutConfig.objectness_scale``).
+DEFAULT_OBJECTNESS_SCALE = 0.25
+
 
 @dataclass(eq=False)
 class BoundaryMap:
@@ -57,6 +61,10 @@ class BoundaryDetector(Protocol):
     ``frame`` is the frame at the pipeline's working resolution (``SceneCutConfig.working_max_pixels``)
     and ``normals`` its (H, W, 3) float32 normal map (NaN where undefined); the map returned must
     have the shape of that frame.
+
+    A detector may carry its calibration of Eq. 7 as an ``objectness_scale`` attribute (f(R)
+    grows with the contrast of the UCM levels its map produces); :class:`~scenecut3d.SceneCut`
+    reads it once, and takes :data:`DEFAULT_OBJECTNESS_SCALE` from a detector without one.
     """
 
     def __call__(self, frame: Frame, normals: np.ndarray) -> BoundaryMap: ...

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..frame import Frame
 from ..sensor import BASELINE_M
-from ._base import BoundaryMap, orientation_of
+from ._base import DEFAULT_OBJECTNESS_SCALE, BoundaryMap, orientation_of
 
 __all__ = ["GeometricBoundaryDetector", "boundary_cues", "color_cues", "geometric_cues", "CUE_NAMES", "GEOMETRIC_CUE_NAMES"]
 
@@ -121,6 +121,11 @@ class GeometricBoundaryDetector:
         the same for the depth and normal cues alone (:meth:`discontinuity_probability`); defaults
         to the weights fitted on the synthetic scenes (``geometric_weights.json``).
 
+    Attributes
+    ----------
+    objectness_scale : float
+        Its calibration of Eq. 7: :data:`~scenecut3d.boundary.DEFAULT_OBJECTNESS_SCALE`.
+
     Examples
     --------
     >>> from scenecut3d.synthetic import default_scene
@@ -131,6 +136,8 @@ class GeometricBoundaryDetector:
     >>> bmap.strength.shape == frame.shape
     True
     """
+
+    objectness_scale = DEFAULT_OBJECTNESS_SCALE
 
     def __init__(self, weights: dict | None = None):
         weights = _load_default_weights() if weights is None else weights

@@ -24,7 +24,8 @@ import cv2
 import numpy as np
 
 from ..frame import Frame
-from ._base import BoundaryMap, orientation_of
+from .._validate import integer, number
+from ._base import DEFAULT_OBJECTNESS_SCALE, BoundaryMap, orientation_of
 from .hha import hha_encoding
 
 __all__ = ["OnnxBoundaryDetector", "encode_inputs", "CHANNEL_GROUPS", "METADATA_KEY"]
@@ -116,12 +117,6 @@ def _onnxruntime():
     return onnxruntime
 
 
-def _positive_int(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
 class OnnxBoundaryDetector:
     """Boundary probability from an ONNX edge model, optionally fused with the geometric cues.
 
@@ -160,7 +155,8 @@ class OnnxBoundaryDetector:
         Default: the model's metadata, else 0.5 (a colour-only model does not see depth).
     objectness_scale : float, optional
         The model's calibration of Eq. 7 (``SceneCutConfig.objectness_scale``), used when the
-        config leaves it None. Default: the model's metadata, else none (the pipeline's 0.25).
+        config leaves it None. Default: the model's metadata, else
+        :data:`~scenecut3d.boundary.DEFAULT_OBJECTNESS_SCALE` (the hand-crafted detector's 0.25).
     providers : sequence of str, optional
         onnxruntime execution providers; default ``("CPUExecutionProvider",)``.
     threads : int, optional
@@ -183,7 +179,7 @@ class OnnxBoundaryDetector:
             raise ValueError(f"boundary model {os.fspath(self.path)!r} does not exist or is not a file")
         options = ort.SessionOptions()
         if threads is not None:
-            options.intra_op_num_threads = _positive_int(threads, "threads")
+            options.intra_op_num_threads = integer(threads, "threads", minimum=1)
         try:
             self.session = ort.InferenceSession(os.fspath(self.path), options,
                                                 providers=list(providers or ("CPUExecutionProvider",)))
@@ -203,7 +199,7 @@ class OnnxBoundaryDetector:
         if not (self.std > 0).all():
             raise ValueError(f"std must be positive, got {self.std.tolist()}")
         self.bgr = bool(settings.get("bgr", False))
-        self.stride = _positive_int(settings.get("stride", 1), "stride")
+        self.stride = integer(settings.get("stride", 1), "stride", minimum=1)
         self.logits = bool(settings.get("logits", False))
         self.output_channel = settings.get("output_channel")
         if self.output_channel is not None and (isinstance(self.output_channel, bool) or not isinstance(self.output_channel, int)):
@@ -223,21 +219,16 @@ class OnnxBoundaryDetector:
         orientation = settings.get("orientation_output")
         self.orientation_output = None if orientation is None else self._output_name(orientation, "orientation_output")
 
-        self.tile_size = None if tile_size is None else _positive_int(tile_size, "tile_size")
+        self.tile_size = None if tile_size is None else integer(tile_size, "tile_size", minimum=1)
         self.tile_overlap = int(tile_overlap)
         if self.tile_size is not None:
             if self.tile_size % self.stride:
                 raise ValueError(f"tile_size {self.tile_size} must be a multiple of the stride {self.stride}")
             if not 0 <= self.tile_overlap < self.tile_size // 2:
                 raise ValueError(f"tile_overlap must lie in [0, tile_size / 2), got {tile_overlap}")
-        fusion_weight = settings.get("fusion_weight", DEFAULT_FUSION_WEIGHT)
-        if isinstance(fusion_weight, bool) or not isinstance(fusion_weight, (int, float)) or not 0 <= fusion_weight <= 1:
-            raise ValueError(f"fusion_weight must lie in [0, 1], got {fusion_weight!r}")
-        self.fusion_weight = float(fusion_weight)
-        self.objectness_scale = settings.get("objectness_scale")
-        if self.objectness_scale is not None and (isinstance(self.objectness_scale, bool) or not isinstance(self.objectness_scale, (int, float))
-                                                  or not 0 < self.objectness_scale <= 1):
-            raise ValueError(f"objectness_scale must lie in (0, 1], got {self.objectness_scale!r}")
+        self.fusion_weight = number(settings.get("fusion_weight", DEFAULT_FUSION_WEIGHT), "fusion_weight", minimum=0.0, maximum=1.0)
+        self.objectness_scale = number(settings.get("objectness_scale", DEFAULT_OBJECTNESS_SCALE), "objectness_scale",
+                                       positive=True, maximum=1.0)
         self._geometric = None
         if self.fusion_weight > 0:
             from .geometric import GeometricBoundaryDetector
