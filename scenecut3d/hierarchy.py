@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import higra as hg
 import numpy as np
 
+from ._validate import integer, number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
 
@@ -79,12 +80,9 @@ class Hierarchy:
 
         ``level`` is a finite number; below 0 it gives the leaves, above 1 one region.
         """
-        if isinstance(level, (bool, np.bool_)) or not isinstance(level, (int, float, np.integer, np.floating)):
-            raise TypeError(f"level must be a number, got {level!r}")
-        if not math.isfinite(level):
-            raise ValueError(f"level must be finite, got {level}")
+        level = number(level, "level")
         explorer = hg.HorizontalCutExplorer(self.tree, self.altitudes)
-        cut = explorer.horizontal_cut_from_altitude(float(level))
+        cut = explorer.horizontal_cut_from_altitude(level)
         leaf_region = np.asarray(cut.labelisation_leaves(self.tree, self._leaf_graph, handle_rag=False)).ravel()
         _, compact = np.unique(leaf_region, return_inverse=True)
         return (compact.reshape(-1).astype(np.int32) + 1)[self.leaf_labels]
@@ -157,9 +155,7 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
     config = config or SceneCutConfig()
     if not isinstance(boundary, BoundaryMap):
         raise TypeError(f"boundary must be a BoundaryMap, got {type(boundary).__name__}")
-    if isinstance(factor, (bool, np.bool_)) or not isinstance(factor, (int, np.integer)) or factor < 1:
-        raise ValueError(f"factor must be a positive integer, got {factor!r}")
-    k = int(factor)
+    k = integer(factor, "factor", minimum=1)
     small_shape = boundary.shape
     shape = shape or (small_shape[0] * k, small_shape[1] * k)
     if (math.ceil(shape[0] / k), math.ceil(shape[1] / k)) != small_shape:

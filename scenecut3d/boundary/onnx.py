@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from ..frame import Frame
-from .._validate import integer, number
+from .._validate import boolean, integer, number
 from ._base import DEFAULT_OBJECTNESS_SCALE, BoundaryMap, orientation_of
 from .hha import hha_encoding
 
@@ -198,12 +198,12 @@ class OnnxBoundaryDetector:
         self.std = self._per_channel(settings.get("std", 1.0), n_channels, "std")
         if not (self.std > 0).all():
             raise ValueError(f"std must be positive, got {self.std.tolist()}")
-        self.bgr = bool(settings.get("bgr", False))
+        self.bgr = boolean(settings.get("bgr", False), "bgr")
         self.stride = integer(settings.get("stride", 1), "stride", minimum=1)
-        self.logits = bool(settings.get("logits", False))
+        self.logits = boolean(settings.get("logits", False), "logits")
         self.output_channel = settings.get("output_channel")
-        if self.output_channel is not None and (isinstance(self.output_channel, bool) or not isinstance(self.output_channel, int)):
-            raise ValueError(f"output_channel must be an integer, got {self.output_channel!r}")
+        if self.output_channel is not None:
+            self.output_channel = integer(self.output_channel, "output_channel", minimum=None)
 
         model_inputs = self.session.get_inputs()
         if len(model_inputs) != 1:
