@@ -94,8 +94,12 @@ def estimate_normals(xyz, *, max_depth_change_factor: float = 0.02, smoothing_si
 
     Examples
     --------
-    >>> normals, curvature = estimate_normals(frame)                       # doctest: +SKIP
-    >>> normals, _ = estimate_normals(frame.xyz, smoothing_size=20.0)      # doctest: +SKIP
+    >>> from scenecut3d.synthetic import default_scene
+    >>> frame = default_scene().frame()
+    >>> normals, curvature = estimate_normals(frame)
+    >>> normals.shape, curvature.shape
+    ((480, 640, 3), (480, 640))
+    >>> normals, _ = estimate_normals(frame.xyz, smoothing_size=20.0)
     """
     xyz = _xyz_of(xyz)
     max_depth_change_factor = number(max_depth_change_factor, "max_depth_change_factor", positive=True)
@@ -159,7 +163,12 @@ class RegionMoments:
 
         Examples
         --------
-        >>> m.take([3, 5]).count                                          # doctest: +SKIP
+        >>> import numpy as np
+        >>> v, u = np.mgrid[0:4, 0:6].astype(np.float32)
+        >>> xyz = np.dstack([u * 0.01, v * 0.01, np.ones((4, 6), np.float32)])  # a wall 1 m away
+        >>> m = region_moments(xyz, np.zeros_like(xyz), np.zeros_like(xyz), (u >= 3).astype(np.int32), 2)
+        >>> m.take([1]).count
+        array([12])
         """
         if isinstance(index, slice):
             rows = np.arange(self.n_regions)[index]
@@ -197,7 +206,12 @@ class RegionMoments:
 
         Examples
         --------
-        >>> merged = m.sum_groups(np.array([0, 0, 1, -1]), 2)            # doctest: +SKIP
+        >>> import numpy as np
+        >>> v, u = np.mgrid[0:4, 0:6].astype(np.float32)
+        >>> xyz = np.dstack([u * 0.01, v * 0.01, np.ones((4, 6), np.float32)])
+        >>> m = region_moments(xyz, np.zeros_like(xyz), np.zeros_like(xyz), (u >= 3).astype(np.int32), 2)
+        >>> m.sum_groups(np.array([0, 0]), 1).count                    # both halves in one group
+        array([24])
         """
         n_groups = integer(n_groups, "n_groups")
         groups = np.asarray(group_of_region)
@@ -251,7 +265,13 @@ class RegionMoments:
 
         Examples
         --------
-        >>> normals, d, rms = region_moments(xyz, normals, colors, labels, R).fit_planes()  # doctest: +SKIP
+        >>> import numpy as np
+        >>> v, u = np.mgrid[0:4, 0:6].astype(np.float32)
+        >>> xyz = np.dstack([u * 0.01, v * 0.01, np.ones((4, 6), np.float32)])  # the plane z = 1
+        >>> m = region_moments(xyz, np.zeros_like(xyz), np.zeros_like(xyz), np.zeros((4, 6), np.int32), 1)
+        >>> normals, d, rms = m.fit_planes()
+        >>> (normals + 0.0).round(6).tolist(), d.round(6).tolist(), rms.round(6).tolist()
+        ([[0.0, 0.0, -1.0]], [1.0], [0.0])
         """
         min_points = max(3, integer(min_points, "min_points"))
         normals = np.full((self.n_regions, 3), np.nan)
@@ -308,8 +328,13 @@ def region_moments(xyz, normals, colors, labels, n_regions: int) -> RegionMoment
 
     Examples
     --------
-    >>> m = region_moments(frame, normals, hsv, labels, labels.max() + 1)   # doctest: +SKIP
-    >>> plane_normals, d, rms = m.fit_planes()                              # doctest: +SKIP
+    >>> import numpy as np
+    >>> v, u = np.mgrid[0:4, 0:6].astype(np.float32)
+    >>> xyz = np.dstack([u * 0.01, v * 0.01, np.ones((4, 6), np.float32)])
+    >>> labels = (u >= 3).astype(np.int32)                              # left and right halves
+    >>> m = region_moments(xyz, np.zeros_like(xyz), np.zeros_like(xyz), labels, labels.max() + 1)
+    >>> m.count
+    array([12, 12])
     """
     xyz = _xyz_of(xyz)
     shape = xyz.shape[:2]
@@ -375,9 +400,13 @@ def organized_edges(frame_or_xyz, rgb=None, normals=None, *, depth_discontinuity
 
     Examples
     --------
-    >>> edges = organized_edges(frame)                                           # doctest: +SKIP
-    >>> depth_edges = organized_edges(frame, edge_types=EDGE_OCCLUDING | EDGE_OCCLUDED)  # doctest: +SKIP
-    >>> occluding = (edges & EDGE_OCCLUDING) != 0                                # doctest: +SKIP
+    >>> from scenecut3d.synthetic import default_scene
+    >>> frame = default_scene().frame()
+    >>> edges = organized_edges(frame)
+    >>> depth_edges = organized_edges(frame, edge_types=EDGE_OCCLUDING | EDGE_OCCLUDED)
+    >>> occluding = (edges & EDGE_OCCLUDING) != 0
+    >>> bool(occluding.any())
+    True
     """
     xyz = _xyz_of(frame_or_xyz)
     shape = xyz.shape[:2]

@@ -164,8 +164,13 @@ class OnnxBoundaryDetector:
 
     Examples
     --------
-    >>> detector = OnnxBoundaryDetector("model.onnx", inputs="rgb+hha", logits=True)  # doctest: +SKIP
-    >>> seg = scenecut3d.SceneCut(boundary_detector=detector)(rgbd)  # doctest: +SKIP
+    >>> from scenecut3d import SceneCut
+    >>> from scenecut3d.boundary import default_model_path
+    >>> from scenecut3d.synthetic import default_scene
+    >>> detector = OnnxBoundaryDetector(default_model_path(), threads=1)   # the shipped model
+    >>> detector.inputs, detector.objectness_scale                        # from its metadata
+    ('rgb+disparity+valid+normals', 0.02)
+    >>> seg = SceneCut(boundary_detector=detector)(default_scene().frame())
     """
 
     def __init__(self, path, *, inputs=None, mean=None, std=None, bgr=None, stride=None, logits=None, output=None,

@@ -161,6 +161,8 @@ class NYUDepthV2:
 
     Examples
     --------
+    The labelled set is a 2.8 GB download, so this example is not run:
+
     >>> nyu = NYUDepthV2("nyu_depth_v2_labeled.mat", crop=True)      # doctest: +SKIP
     >>> len(nyu), nyu[0].id                                          # doctest: +SKIP
     (654, 'nyu/0001')
@@ -196,7 +198,7 @@ class NYUDepthV2:
         try:
             import h5py
         except ImportError:
-            raise ImportError("reading nyu_depth_v2_labeled.mat needs h5py: pip install h5py") from None
+            raise ImportError("reading nyu_depth_v2_labeled.mat needs h5py: pip install 'scenecut3d[evaluation]'") from None
         try:
             self._file = h5py.File(self.path, "r")
         except FileNotFoundError:

@@ -148,7 +148,11 @@ class FelzenszwalbHuttenlocher:
             object.__setattr__(self, "working_max_pixels", integer(self.working_max_pixels, "working_max_pixels", 1))
 
     def __call__(self, frame) -> np.ndarray:
-        from skimage.segmentation import felzenszwalb
+        try:
+            from skimage.segmentation import felzenszwalb
+        except ImportError as e:
+            raise ImportError("the Felzenszwalb-Huttenlocher baseline needs scikit-image: "
+                              "pip install 'scenecut3d[evaluation]'") from e
 
         from scenecut3d.hierarchy import reduction_factor, upsample
 
@@ -355,9 +359,13 @@ class PCLConnectedComponents(ConnectedComponentsParameters):
 
     Examples
     --------
-    >>> method = PCLConnectedComponents(min_cluster_size=500)          # doctest: +SKIP
-    >>> labels = method(frame)                                          # doctest: +SKIP
-    >>> labels, planes = method.segment(frame)                          # doctest: +SKIP
+    >>> from scenecut3d.synthetic import default_scene
+    >>> frame = default_scene().frame()
+    >>> method = PCLConnectedComponents(min_cluster_size=500)
+    >>> labels = method(frame)
+    >>> labels, planes = method.segment(frame)
+    >>> labels.shape, planes.shape[1]
+    ((480, 640), 4)
     """
 
     normal_smoothing_size: float = 10.0
@@ -426,7 +434,10 @@ def pcl_connected_components(frame, normals=None, **params) -> np.ndarray:
 
     Examples
     --------
-    >>> labels = pcl_connected_components(frame, min_cluster_size=500)   # doctest: +SKIP
+    >>> from scenecut3d.synthetic import default_scene
+    >>> labels = pcl_connected_components(default_scene().frame(), min_cluster_size=500)
+    >>> labels.dtype
+    dtype('int32')
     """
     return PCLConnectedComponents(**params)(frame, normals)
 

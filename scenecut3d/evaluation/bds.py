@@ -39,9 +39,13 @@ class HorizontalCut:
 
     Examples
     --------
-    >>> cut = HorizontalCut(0.3)                                    # doctest: +SKIP
-    >>> labels = cut(frame)                                         # doctest: +SKIP
-    >>> labels = cut.cut(seg)         # reuse a Segmentation's hierarchy (no second pipeline run)  # doctest: +SKIP
+    >>> from scenecut3d import SceneCut
+    >>> from scenecut3d.synthetic import default_scene
+    >>> seg = SceneCut()(default_scene().frame())
+    >>> cut = HorizontalCut(0.3)
+    >>> labels = cut.cut(seg)         # reuses the Segmentation's hierarchy (no second pipeline run)
+    >>> labels.shape, int(labels.min())
+    ((480, 640), 1)
     """
 
     name: ClassVar[str] = "bds"

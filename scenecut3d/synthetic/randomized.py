@@ -107,7 +107,11 @@ def border_target(instances: np.ndarray) -> np.ndarray:
 def texture_images() -> tuple[np.ndarray, ...]:
     """The RGB float32 [0, 1] images of ``skimage.data`` that are installed with scikit-image (no download)."""
     images = []
-    folder = resources.files("skimage.data")
+    try:
+        folder = resources.files("skimage.data")
+    except ModuleNotFoundError as e:
+        raise ImportError("the randomised frames' photographic textures come with scikit-image: "
+                          "pip install 'scenecut3d[train]'") from e
     for name in _IMAGE_FILES:
         path = folder.joinpath(name)
         if not path.is_file():
