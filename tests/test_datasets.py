@@ -16,16 +16,13 @@ from scenecut3d.datasets import (
     IndexEntry,
     Item,
     NYUDepthV2,
-    SyntheticItem,
-    load_dataset,
+    nyu_split,
     read_folder,
     read_index,
-    nyu_split,
-    synthetic_dataset,
-    write_scene,
 )
 from scenecut3d.datasets.nyu import N_LABELED, instance_ground_truth
-from scenecut3d.evaluation import contingency
+from scenecut3d.evaluation import contingency, load_dataset
+from scenecut3d.synthetic import SyntheticItem, synthetic_dataset, write_scene
 from scenecut3d.frame import Frame, Intrinsics
 
 try:
