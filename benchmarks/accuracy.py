@@ -105,6 +105,7 @@ class Runner:
 def run_set(name: str, items, runner: Runner, overlay_dir: Path | None, limit: int | None = None) -> dict:
     """Evaluate a set; pick the BDS level maximising mean SSC; write overlays when ``overlay_dir``."""
     from scenecut3d.evaluation.bds import BDS_LEVELS, best_level
+    from scenecut3d.labels import tint_labels
 
     rows, kept = [], []
     items = list(items)[:limit] if limit else list(items)
@@ -124,9 +125,9 @@ def run_set(name: str, items, runner: Runner, overlay_dir: Path | None, limit: i
         scores, labels, seg = runner(frame, gt)
         if overlay_dir is not None:
             # scenecut3d: its own overlay (planes pale and striped, objects saturated); others: a tint per label
-            images = {m: seg.overlay() if m == "scenecut3d" and seg is not None else bc.colour_labels(frame.color, lab)
+            images = {m: seg.overlay() if m == "scenecut3d" and seg is not None else tint_labels(frame.color, lab)
                       for m, lab in labels.items()}
-            images["gt"] = bc.colour_labels(frame.color, gt)
+            images["gt"] = tint_labels(frame.color, gt)
             bc.write_overlays(overlay_dir, item.id, images)
             if "bds" in runner.names:  # what the BDS overlay needs once the set's level is known
                 kept.append((item.id, seg.hierarchy, frame.color))
@@ -141,7 +142,7 @@ def run_set(name: str, items, runner: Runner, overlay_dir: Path | None, limit: i
             r["bds"] = {**r["bds_levels"][best], "seconds": r.pop("bds_seconds")}
             r["bds_ssc_by_level"] = [lv["ssc"] for lv in r.pop("bds_levels")]
         for frame_id, hierarchy, color in kept:
-            bc.write_overlays(overlay_dir, frame_id, {"bds": bc.colour_labels(color, hierarchy.horizontal_cut(level))})
+            bc.write_overlays(overlay_dir, frame_id, {"bds": tint_labels(color, hierarchy.horizontal_cut(level))})
         result.update(bds_level=level, bds_mean_ssc_by_level=dict(zip(BDS_LEVELS, curve)))
     return result
 

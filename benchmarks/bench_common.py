@@ -62,29 +62,6 @@ def print_table(title: str, header: list, rows: list, note: str | None = None) -
         print(note)
 
 
-def palette(n: int) -> np.ndarray:
-    """(n, 3) uint8 distinct colours (golden-ratio hues), entry 0 black."""
-    import colorsys
-
-    colours = np.array([colorsys.hsv_to_rgb((i * 0.618033988749895) % 1.0, 0.85, 0.95) for i in range(n)]) * 255
-    colours[0] = 0
-    return colours.astype(np.uint8)
-
-
-def colour_labels(color: np.ndarray, labels: np.ndarray, alpha: float = 0.55) -> np.ndarray:
-    """The colour image tinted by a palette colour per label (0 left untinted), borders black."""
-    _, index = np.unique(labels, return_inverse=True)
-    index = index.reshape(labels.shape)
-    tint = palette(int(index.max()) + 2)[index + 1].astype(np.float32)
-    out = (1 - alpha) * color.astype(np.float32) + alpha * tint
-    out[labels == 0] = color[labels == 0]
-    border = np.zeros(labels.shape, dtype=bool)
-    border[:, 1:] |= labels[:, 1:] != labels[:, :-1]
-    border[1:, :] |= labels[1:, :] != labels[:-1, :]
-    out[border] = 0
-    return np.clip(out, 0, 255).astype(np.uint8)
-
-
 def write_overlays(folder: Path, frame_id: str, images: dict) -> None:
     from scenecut3d.export import write_png
 

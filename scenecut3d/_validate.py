@@ -36,6 +36,25 @@ def number(value, name: str, *, positive: bool = False, minimum: float | None = 
     return value
 
 
+def positive_number(value, name: str) -> float:
+    """``value`` as a finite float > 0: a ``TypeError`` for a non-number, else a ``ValueError``
+    ("must be a positive number")."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive number, got {value}")
+    return value
+
+
+def positive_integer(value, name: str) -> int:
+    """``value`` as an int >= 1; anything else (0, a bool, 2.0, "2") is a ``ValueError`` ("must be a
+    positive integer"), the size and count arguments' contract."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
 def integer(value, name: str, minimum: int | None = 0) -> int:
     """``value`` as an int (anything with ``__index__``), at least ``minimum``; bools are refused."""
     if isinstance(value, (bool, np.bool_)):

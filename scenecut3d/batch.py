@@ -48,6 +48,8 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ._validate import positive_integer
+
 __all__ = ["FrameResult", "BatchSummary", "Terminated", "segment_frame", "segment_dataset", "default_workers",
            "SUMMARY_FILE", "ENGINES", "DASK_INSTALL"]
 
@@ -286,14 +288,6 @@ def _failed(name: str, folder: Path, message: str, start: float) -> FrameResult:
     return FrameResult(name, "failed", message, time.perf_counter() - start)
 
 
-def _positive_int(name: str, value) -> None:
-    """``ValueError`` unless ``value`` is None or a positive integer."""
-    if value is None:
-        return
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-
-
 def _import_distributed():
     try:
         import distributed
@@ -379,8 +373,9 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     from .datasets.sequences import Sequence, open_dataset
     from .export import write_json
 
-    _positive_int("workers", workers)
-    _positive_int("max_frames", max_frames)
+    for name, value in (("workers", workers), ("max_frames", max_frames)):
+        if value is not None:
+            positive_integer(value, name)
     if engine is None:
         engine = "dask" if client is not None or scheduler is not None else "local"
     if engine not in ENGINES:

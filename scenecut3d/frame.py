@@ -20,13 +20,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Intrinsics", "Frame", "as_frame", "read_intrinsics", "read_json_object", "read_image", "DepthScaleWarning",
+from ._validate import MAX_PIXELS, positive_integer, positive_number
+
+__all__ = ["Intrinsics", "Frame", "as_frame", "reduction_factor", "upsample", "read_intrinsics", "read_json_object", "read_image", "DepthScaleWarning",
            "MIN_DEPTH_M", "MAX_PIXELS", "PLAUSIBLE_MEDIAN_DEPTH_M", "MIN_VALID_SHARE"]
 
 #: Smallest valid depth (1 µm): nearer depth is invalid, like zero, so that no stage divides by ~0.
 MIN_DEPTH_M = 1e-6
 #: Largest frame, in pixels (2**28, e.g. 16384×16384): the native core indexes pixels with int.
-MAX_PIXELS = 1 << 28
 #: Largest |fx|, |fy|, |cx|, |cy| accepted, in pixels: larger values overflow float32 pixel arithmetic.
 MAX_INTRINSIC = 1e9
 #: Range of the median valid depth of a plausible indoor frame, in metres; outside it the depth scale is likely wrong.
@@ -65,10 +66,7 @@ class Intrinsics:
 
     def __post_init__(self):
         for name in ("width", "height"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
-                raise ValueError(f"intrinsics {name} must be a positive integer, got {value!r}")
-            object.__setattr__(self, name, int(value))
+            object.__setattr__(self, name, positive_integer(getattr(self, name), f"intrinsics {name}"))
         for name in ("fx", "fy", "cx", "cy"):
             value = getattr(self, name)
             if isinstance(value, (bool, np.bool_, str, bytes)):
@@ -247,11 +245,7 @@ def _depth_to_metres(depth, depth_scale) -> tuple[np.ndarray, float]:
     _check_size(depth.shape, "depth")
     if depth_scale is None:
         depth_scale = 1000.0 if np.issubdtype(depth.dtype, np.integer) else 1.0
-    if isinstance(depth_scale, (bool, np.bool_)) or not isinstance(depth_scale, (int, float, np.integer, np.floating)):
-        raise TypeError(f"depth_scale must be a number, got {depth_scale!r}")
-    depth_scale = float(depth_scale)
-    if not math.isfinite(depth_scale) or depth_scale <= 0:
-        raise ValueError(f"depth_scale must be a positive number, got {depth_scale}")
+    depth_scale = positive_number(depth_scale, "depth_scale")
     finite = np.isfinite(depth)
     if (depth[finite] < 0).any():
         raise ValueError("depth contains negative values")
@@ -480,8 +474,7 @@ class Frame:
         intrinsics scaled so that reduced pixel (u, v) is full pixel (factor·u, factor·v)."""
         import cv2
 
-        if isinstance(factor, (bool, np.bool_)) or not isinstance(factor, (int, np.integer)) or factor < 1:
-            raise ValueError(f"factor must be a positive integer, got {factor!r}")
+        factor = positive_integer(factor, "factor")
         if factor == 1:
             return self
         h, w = self.shape
@@ -505,6 +498,22 @@ class Frame:
         cloud.points = o3d.utility.Vector3dVector(self.xyz[keep].astype(np.float64))
         cloud.colors = o3d.utility.Vector3dVector(self.color[keep].astype(np.float64) / 255.0)
         return cloud
+
+
+def reduction_factor(shape: tuple[int, int], max_pixels: int) -> int:
+    """Smallest integer k such that the k-fold reduced image has at most ``max_pixels`` pixels."""
+    h, w = shape
+    k = max(1, int(math.floor(math.sqrt(h * w / max_pixels))))
+    while math.ceil(h / k) * math.ceil(w / k) > max_pixels:
+        k += 1
+    return k
+
+
+def upsample(image: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndarray:
+    """Nearest-neighbour k-fold enlargement of an image reduced by :func:`reduction_factor`, cropped to ``shape``."""
+    if k == 1:
+        return image
+    return np.repeat(np.repeat(image, k, axis=0), k, axis=1)[: shape[0], : shape[1]]
 
 
 def backproject(depth_m: np.ndarray, intrinsics: Intrinsics) -> np.ndarray:

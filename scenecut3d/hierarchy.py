@@ -19,8 +19,9 @@ import numpy as np
 from ._validate import integer, number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
+from .frame import upsample
 
-__all__ = ["Hierarchy", "build_hierarchy", "reduction_factor"]
+__all__ = ["Hierarchy", "build_hierarchy"]
 
 
 @dataclass(eq=False)
@@ -111,22 +112,6 @@ def _rag_weight_lookup(rag, rag_weights):
 def _grid_graph(shape: tuple[int, int]):
     """higra's 4-adjacency graph of an image shape; building it costs as much as a watershed, so it is kept."""
     return hg.get_4_adjacency_graph(shape)
-
-
-def reduction_factor(shape: tuple[int, int], max_pixels: int) -> int:
-    """Smallest integer k such that the k-fold reduced image has at most ``max_pixels`` pixels."""
-    h, w = shape
-    k = max(1, int(math.floor(math.sqrt(h * w / max_pixels))))
-    while math.ceil(h / k) * math.ceil(w / k) > max_pixels:
-        k += 1
-    return k
-
-
-def upsample(image: np.ndarray, k: int, shape: tuple[int, int]) -> np.ndarray:
-    """Nearest-neighbour k-fold enlargement of an image reduced by :func:`reduction_factor`, cropped to ``shape``."""
-    if k == 1:
-        return image
-    return np.repeat(np.repeat(image, k, axis=0), k, axis=1)[: shape[0], : shape[1]]
 
 
 def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None, factor: int = 1,

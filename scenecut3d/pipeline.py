@@ -14,9 +14,9 @@ from concurrent.futures import ThreadPoolExecutor
 from .boundary import DEFAULT_OBJECTNESS_SCALE, BoundaryDetector, detector_from_config
 from .config import SceneCutConfig
 from .energies import propose_planes, score_nodes
-from .frame import as_frame
+from .frame import as_frame, reduction_factor, upsample
 from .geometry import estimate_normals
-from .hierarchy import build_hierarchy, reduction_factor, upsample
+from .hierarchy import build_hierarchy
 from .segmentation import Segmentation, assemble_segmentation
 from .treecut import optimal_cut
 

@@ -13,11 +13,13 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage as ndi
 
+from ._validate import positive_number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
 from .energies import NodeScores
 from .frame import Frame
 from .hierarchy import Hierarchy
+from .labels import tint_labels
 from .treecut import Cut
 
 __all__ = ["Segment", "Segmentation", "SegmentClouds", "OrientedBox", "COORDINATES", "assemble_segmentation"]
@@ -208,22 +210,7 @@ class Segmentation:
             raise TypeError(f"alpha must be a number, got {alpha!r}")
         if not 0 <= alpha <= 1:
             raise ValueError(f"alpha must be in [0, 1], got {alpha}")
-        h, w = self.labels.shape
-        palette = segment_palette(len(self.segments) + 1)
-        kinds = self.kind_image()
-        tint = palette[self.labels].astype(np.float32)
-        plane = kinds == 1
-        v, u = np.mgrid[0:h, 0:w]
-        stripes = ((u + v) // 3) % 4 == 0
-        tint[plane] = 0.5 * tint[plane] + 127.5
-        tint[plane & stripes] *= 0.6
-        out = (1 - alpha) * self.frame.color.astype(np.float32) + alpha * tint
-        out[kinds == 0] = self.frame.color[kinds == 0]
-        border = np.zeros((h, w), dtype=bool)
-        border[:, 1:] |= self.labels[:, 1:] != self.labels[:, :-1]
-        border[1:, :] |= self.labels[1:, :] != self.labels[:-1, :]
-        out[border] = 0
-        return np.clip(out, 0, 255).astype(np.uint8)
+        return tint_labels(self.frame.color, self.labels, alpha=float(alpha), planes=self.kind_image() == 1)
 
     def to_dict(self) -> dict:
         """A JSON-ready summary (``segments.json``): how it was made and every segment's statistics.
@@ -386,10 +373,7 @@ class Segmentation:
             Keyed by segment id; vertices are the measured points (camera coordinates, metres)
             with their pixels' colours; a mesh without faces when nothing qualifies.
         """
-        if isinstance(slope_limit, bool) or not isinstance(slope_limit, (int, float, np.integer, np.floating)):
-            raise TypeError(f"slope_limit must be a number, got {slope_limit!r}")
-        if not np.isfinite(slope_limit) or slope_limit <= 0:
-            raise ValueError(f"slope_limit must be a positive number, got {slope_limit}")
+        slope_limit = positive_number(slope_limit, "slope_limit")
         k = self.frame.intrinsics
         w = self.labels.shape[1]
         usable = self.frame.valid & (self.kind_image() == 2)
@@ -434,16 +418,6 @@ class Segmentation:
             meshes[s.id] = trimesh.Trimesh(vertices=points[pixel], faces=faces.reshape(-1, 3),
                                            vertex_colors=rgba[pixel], process=False)
         return meshes
-
-
-def segment_palette(n: int) -> np.ndarray:
-    """(n, 3) uint8 distinct colours (golden-ratio hues), entry 0 black."""
-    import colorsys
-
-    hues = (np.arange(n) * 0.618033988749895) % 1.0
-    colors = np.array([colorsys.hsv_to_rgb(h, 0.85, 0.95) for h in hues]) * 255
-    colors[0] = 0
-    return colors.astype(np.uint8)
 
 
 # Plane-mesh vertices whose ray meets the plane at less than ~2.9° are dropped as grazing.

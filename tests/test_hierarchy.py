@@ -10,7 +10,8 @@ from scipy import ndimage
 
 from scenecut3d.boundary import BoundaryMap
 from scenecut3d.config import SceneCutConfig
-from scenecut3d.hierarchy import build_hierarchy, reduction_factor, upsample
+from scenecut3d.frame import reduction_factor, upsample
+from scenecut3d.hierarchy import build_hierarchy
 
 # -- reduction_factor ------------------------------------------------------------------------------
 

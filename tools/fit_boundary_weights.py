@@ -25,7 +25,7 @@ from scenecut3d.boundary.geometric import CUE_NAMES, GEOMETRIC_CUE_NAMES, bounda
 from scenecut3d.synthetic.randomized import border_target
 from scenecut3d.synthetic import generate_scene
 from scenecut3d.geometry import estimate_normals
-from scenecut3d.hierarchy import reduction_factor
+from scenecut3d.frame import reduction_factor
 
 DEFAULT_OUT = Path(__file__).resolve().parents[1] / "scenecut3d" / "boundary" / "geometric_weights.json"
 

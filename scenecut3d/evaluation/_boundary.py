@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage
 
+from ..labels import label_borders
 from ._contingency import PRF, _as_label_image, _check_void, _f, _safe_ratio
 
 
@@ -60,21 +61,7 @@ def instance_boundaries(labels) -> np.ndarray:
     .. [1] P. Arbelaez, M. Maire, C. Fowlkes and J. Malik, "Contour detection
        and hierarchical image segmentation," IEEE TPAMI 33(5), 2011.
     """
-    labels = _as_label_image(labels, "labels")
-    return _borders(labels, None)
-
-
-def _borders(labels: np.ndarray, void) -> np.ndarray:
-    dv = labels[1:, :] != labels[:-1, :]
-    dh = labels[:, 1:] != labels[:, :-1]
-    if void is not None:
-        nv = labels != void
-        dv &= nv[1:, :] & nv[:-1, :]
-        dh &= nv[:, 1:] & nv[:, :-1]
-    out = np.zeros(labels.shape, dtype=bool)
-    out[1:, :] |= dv
-    out[:, 1:] |= dh
-    return out
+    return label_borders(_as_label_image(labels, "labels"))
 
 
 def _check_tolerance(tolerance) -> float:
@@ -107,7 +94,7 @@ class _BoundaryGT:
     def __init__(self, gt, tolerance, void):
         h, w = gt.shape
         self.tol_px = tolerance * float(np.hypot(h, w))
-        borders = _borders(gt, void)  # borders between two non-void regions
+        borders = label_borders(gt, void=void)  # borders between two non-void regions
         if void is not None and (gt == void).any():
             if (gt == void).all():
                 raise ValueError("gt is entirely void: nothing to evaluate")

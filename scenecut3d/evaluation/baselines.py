@@ -154,7 +154,7 @@ class FelzenszwalbHuttenlocher:
             raise ImportError("the Felzenszwalb-Huttenlocher baseline needs scikit-image: "
                               "pip install 'scenecut3d[evaluation]'") from e
 
-        from scenecut3d.hierarchy import reduction_factor, upsample
+        from ..frame import reduction_factor, upsample
 
         frame = _frame(frame)
         factor = 1 if self.working_max_pixels is None else reduction_factor(frame.shape, self.working_max_pixels)

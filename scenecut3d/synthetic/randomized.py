@@ -31,9 +31,9 @@ import cv2
 import numpy as np
 
 from ..config import SceneCutConfig
-from ..frame import Frame, Intrinsics
+from ..frame import Frame, Intrinsics, reduction_factor
 from ..geometry import estimate_normals
-from ..hierarchy import reduction_factor
+from ..labels import label_borders
 from .scenes import SyntheticScene, generate_scene
 from .sensors import filled_depth, stereo_depth
 
@@ -87,20 +87,14 @@ class TrainingSample:
 
     @property
     def target(self) -> np.ndarray:
-        """(h, w) bool boundary target: :func:`border_target` of ``instances``."""
+        """(h, w) bool boundary target: both sides of every border between two instances."""
         return border_target(self.instances)
 
 
 def border_target(instances: np.ndarray) -> np.ndarray:
-    """Pixels with a 4-neighbour of another non-void instance (both sides of every border)."""
-    mask = np.zeros(instances.shape, dtype=bool)
-    du = (instances[:, 1:] != instances[:, :-1]) & (instances[:, 1:] > 0) & (instances[:, :-1] > 0)
-    dv = (instances[1:, :] != instances[:-1, :]) & (instances[1:, :] > 0) & (instances[:-1, :] > 0)
-    mask[:, 1:] |= du
-    mask[:, :-1] |= du
-    mask[1:, :] |= dv
-    mask[:-1, :] |= dv
-    return mask
+    """The boundary model's target: pixels with a 4-neighbour of another non-void instance
+    (:func:`scenecut3d.labels.label_borders`, both sides, 0 void)."""
+    return label_borders(instances, void=0, both_sides=True)
 
 
 @functools.lru_cache(maxsize=1)
