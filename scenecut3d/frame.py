@@ -442,7 +442,7 @@ class Frame:
         return frame
 
     @classmethod
-    def from_open3d(cls, rgbd, intrinsic=None, depth_scale: float | None = None, *, strict: bool = False) -> "Frame":
+    def from_open3d(cls, rgbd, intrinsics=None, depth_scale: float | None = None, *, strict: bool = False) -> "Frame":
         """From an ``open3d.geometry.RGBDImage`` or an ``open3d.t.geometry.RGBDImage``.
 
         A legacy ``RGBDImage`` already holds depth in metres (Open3D divided by its ``depth_scale``
@@ -451,7 +451,7 @@ class Frame:
         keep colour, or use :meth:`from_files`); one that looks made with those defaults is a
         :class:`DepthScaleWarning` (``ValueError`` if ``strict``). A tensor ``RGBDImage`` holds raw
         depth, divided by ``depth_scale`` (default 1000 for integer depth, 1 for float depth, as
-        :meth:`from_arrays`). ``intrinsic`` defaults to Open3D's PrimeSense camera (640×480,
+        :meth:`from_arrays`). ``intrinsics`` defaults to Open3D's PrimeSense camera (640×480,
         f = 525, c = (319.5, 239.5)).
         """
         import open3d as o3d
@@ -466,7 +466,7 @@ class Frame:
             raise TypeError(f"expected an open3d RGBDImage, got {type(rgbd).__name__}")
         if color.ndim < 2 or depth.ndim < 2 or color.size == 0 or depth.size == 0:
             raise ValueError("the RGBDImage is empty")
-        return cls.from_arrays(color, depth, intrinsic, depth_scale, strict=strict)
+        return cls.from_arrays(color, depth, intrinsics, depth_scale, strict=strict)
 
     def reduced(self, factor: int) -> "Frame":
         """The frame at 1/``factor`` resolution: every ``factor``-th point (depth is never averaged
@@ -557,23 +557,23 @@ def _is_3x3(value) -> bool:
         return False
 
 
-def _intrinsics_from_any(intrinsic, shape: tuple[int, int] | None = None) -> Intrinsics:
+def _intrinsics_from_any(intrinsics, shape: tuple[int, int] | None = None) -> Intrinsics:
     """:class:`Intrinsics` from what the user has; a bare 3×3 K takes its size from ``shape`` (H, W)."""
-    if isinstance(intrinsic, Intrinsics):
-        return intrinsic
-    if isinstance(intrinsic, dict) or isinstance(intrinsic, (str, os.PathLike)):
-        return read_intrinsics(intrinsic)
-    if hasattr(intrinsic, "get_focal_length") and hasattr(intrinsic, "get_principal_point"):
-        return Intrinsics.from_open3d(intrinsic)
-    if isinstance(intrinsic, (np.ndarray, list, tuple)) and _is_3x3(intrinsic):
+    if isinstance(intrinsics, Intrinsics):
+        return intrinsics
+    if isinstance(intrinsics, dict) or isinstance(intrinsics, (str, os.PathLike)):
+        return read_intrinsics(intrinsics)
+    if hasattr(intrinsics, "get_focal_length") and hasattr(intrinsics, "get_principal_point"):
+        return Intrinsics.from_open3d(intrinsics)
+    if isinstance(intrinsics, (np.ndarray, list, tuple)) and _is_3x3(intrinsics):
         if shape is None:
             raise ValueError("a bare 3×3 camera matrix K has no image size: pass Intrinsics(width, height, fx, fy, cx, cy) "
                              "or a dict with width, height and K")
-        return _from_matrix(intrinsic, shape[1], shape[0], "camera matrix K")
-    raise TypeError(f"cannot use {type(intrinsic).__name__} as intrinsics")
+        return _from_matrix(intrinsics, shape[1], shape[0], "camera matrix K")
+    raise TypeError(f"cannot use {type(intrinsics).__name__} as intrinsics")
 
 
-def as_frame(data, intrinsic=None, depth_scale: float | None = None, *, strict: bool = False) -> Frame:
+def as_frame(data, intrinsics=None, depth_scale: float | None = None, *, strict: bool = False) -> Frame:
     """Turn what the user has into a :class:`Frame`.
 
     ``data`` is a :class:`Frame`, an Open3D ``RGBDImage`` (legacy or tensor), or a ``(color, depth)``
@@ -586,11 +586,11 @@ def as_frame(data, intrinsic=None, depth_scale: float | None = None, *, strict: 
     if isinstance(data, (tuple, list)) and len(data) == 2:
         color, depth = data
         if isinstance(color, (str, os.PathLike)) and isinstance(depth, (str, os.PathLike)):
-            return Frame.from_files(color, depth, intrinsic, depth_scale, strict=strict)
-        return Frame.from_arrays(color, depth, intrinsic, depth_scale, strict=strict)
+            return Frame.from_files(color, depth, intrinsics, depth_scale, strict=strict)
+        return Frame.from_arrays(color, depth, intrinsics, depth_scale, strict=strict)
     type_name = type(data).__module__ + "." + type(data).__name__
     if type_name.startswith("open3d"):
-        return Frame.from_open3d(data, intrinsic, depth_scale, strict=strict)
+        return Frame.from_open3d(data, intrinsics, depth_scale, strict=strict)
     raise TypeError(
         f"cannot segment a {type(data).__name__}: pass an open3d RGBDImage, a (color, depth) pair or a scenecut3d.Frame"
     )

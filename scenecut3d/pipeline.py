@@ -56,7 +56,7 @@ class SceneCut:
             config = config.replace(objectness_scale=getattr(self.boundary_detector, "objectness_scale", DEFAULT_OBJECTNESS_SCALE))
         self.config = config
 
-    def __call__(self, data, intrinsic=None, depth_scale: float | None = None) -> Segmentation:
+    def __call__(self, data, intrinsics=None, depth_scale: float | None = None) -> Segmentation:
         """Segment a frame: an Open3D ``RGBDImage``, a ``(color, depth)`` pair or a :class:`Frame`."""
         timings = {}
         clock = time.perf_counter()
@@ -68,7 +68,7 @@ class SceneCut:
             clock = now
 
         config = self.config
-        frame = as_frame(data, intrinsic, depth_scale)
+        frame = as_frame(data, intrinsics, depth_scale)
         factor = reduction_factor(frame.shape, config.working_max_pixels)
         work = frame.reduced(factor)
         lap("input")
@@ -98,7 +98,7 @@ class SceneCut:
         return segmentation
 
 
-def segment_pointcloud(rgbd, intrinsic=None, config: SceneCutConfig | None = None, *, depth_scale: float | None = None) -> Segmentation:
+def segment_pointcloud(rgbd, intrinsics=None, config: SceneCutConfig | None = None, *, depth_scale: float | None = None) -> Segmentation:
     """Segment one RGB-D frame into object instances and planar surfaces.
 
     Parameters
@@ -106,7 +106,7 @@ def segment_pointcloud(rgbd, intrinsic=None, config: SceneCutConfig | None = Non
     rgbd : open3d.geometry.RGBDImage, open3d.t.geometry.RGBDImage, (color, depth) or Frame
         The frame. Arrays and paths are read as in :meth:`scenecut3d.Frame.from_arrays` and
         :meth:`scenecut3d.Frame.from_files`.
-    intrinsic : open3d.camera.PinholeCameraIntrinsic, Intrinsics, dict or JSON path, optional
+    intrinsics : open3d.camera.PinholeCameraIntrinsic, Intrinsics, dict or JSON path, optional
         Defaults to Open3D's PrimeSense camera (640×480, fx = fy = 525, cx = 319.5, cy = 239.5).
     config : SceneCutConfig, optional
     depth_scale : float, optional
@@ -138,4 +138,4 @@ def segment_pointcloud(rgbd, intrinsic=None, config: SceneCutConfig | None = Non
     >>> len(seg.planes) > 0
     True
     """
-    return SceneCut(config)(rgbd, intrinsic, depth_scale)
+    return SceneCut(config)(rgbd, intrinsics, depth_scale)
