@@ -27,7 +27,7 @@ from PIL import Image
 
 from scenecut3d.batch import SUMMARY_FILE, segment_dataset, segment_frame
 from scenecut3d.datasets import CAMERAS, open_dataset, read_folder, read_icl, read_tum
-from scenecut3d.datasets.sequences import FrameRef, Sequence, associate, read_trajectory_log
+from scenecut3d.datasets import FrameRef, Sequence, associate, read_trajectory_log
 from scenecut3d.synthetic import write_scene
 from scenecut3d.frame import read_image
 

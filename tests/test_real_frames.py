@@ -7,7 +7,7 @@ import pytest
 
 from scenecut3d import SceneCut
 from scenecut3d.evaluation.baselines import pcl_connected_components
-from scenecut3d.datasets.folder import read_index
+from scenecut3d.datasets import read_index
 from scenecut3d.evaluation import swapped_segmentation_covering
 
 INDEX = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real" / "index.json"

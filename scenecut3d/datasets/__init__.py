@@ -23,11 +23,15 @@ Examples
 
 from __future__ import annotations
 
-from .folder import IndexEntry, Item, read_index
+from .folder import read_folder
+from .icl import read_icl
+from .index import IndexEntry, Item, read_index
 from .nyu import NYU_CROP, NYU_CROP_INTRINSICS, NYU_INTRINSICS, NYUDepthV2, NYUItem, nyu_split
-from .sequences import CAMERAS, FrameRef, Sequence, open_dataset, read_folder, read_icl, read_tum
+from .sequences import CAMERAS, FrameRef, Sequence, open_dataset, read_trajectory_log
+from .tum import associate, read_tum
 
 __all__ = ["Item", "IndexEntry", "read_index",
-           "FrameRef", "Sequence", "CAMERAS", "read_folder", "read_tum", "read_icl", "open_dataset",
+           "FrameRef", "Sequence", "CAMERAS", "read_folder", "read_tum", "read_icl", "open_dataset", "associate",
+           "read_trajectory_log",
            "NYUDepthV2", "NYUItem", "NYU_INTRINSICS", "NYU_CROP", "NYU_CROP_INTRINSICS", "nyu_split"]
 

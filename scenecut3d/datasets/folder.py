@@ -1,110 +1,136 @@
-"""Frames on disk listed by an ``index.json`` file, and the common interface of dataset items.
-
-Every dataset item (:class:`Item`) has ``.id``, ``.frame()`` and ``.ground_truth()`` (``None``
-without one), plus ``.kinds()``. This module reads ``index.json`` files into :class:`IndexEntry`
-items; folders of frames, TUM RGB-D and ICL-NUIM sequences are read by
-:mod:`scenecut3d.datasets.sequences` into :class:`~scenecut3d.datasets.sequences.FrameRef` items,
-which share the ground-truth readers below.
-
-**index.json** — a JSON list of entries ``{"id", "rgb", "depth", "depth_scale", "intrinsics": {width,
-height, fx, fy, cx, cy}, optional "gt" (uint16 PNG of instances, 0 = void) and "gt_info" (JSON
-with ``{"instances": {"1": {"type": "plane" | "object", ...}}}``)}``, paths relative to the index.
-
-Ground-truth images are single-channel instance ids, 0 = void.
-"""
+"""The folder layout: colour, depth and ground-truth images side by side or in sub-folders
+(see :mod:`scenecut3d.datasets.sequences` for the layouts and the camera order)."""
 
 from __future__ import annotations
 
-import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, runtime_checkable
 
-import numpy as np
+from ..frame import Intrinsics, read_json_object
+from .sequences import DEFAULT_DEPTH_SCALE, FrameRef, Sequence, _Camera, _check_root, _dataset_name, _natural_key, _with_trajectory
 
-from ..frame import Frame, Intrinsics, read_image, read_intrinsics
+__all__ = ["read_folder"]
 
-__all__ = ["Item", "IndexEntry", "read_index", "read_ground_truth", "read_kinds"]
-
-
-@runtime_checkable
-class Item(Protocol):
-    """The common interface of dataset items (index entries, folder/TUM/ICL frames, NYU, synthetic scenes)."""
-
-    @property
-    def id(self) -> str: ...
-
-    def frame(self) -> Frame: ...
-
-    def ground_truth(self) -> np.ndarray | None: ...
+_IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg")
+_COLOR_DIRS = ("rgb", "color", "colour", "image", "images")
+_DEPTH_DIRS = ("depth", "depths")
+_GT_DIRS = ("gt", "labels", "instances")
+_COLOR_SUFFIXES = ("_color", "_rgb", "_colour")
+_GT_SUFFIXES = ("_labels", "_gt", "_instances")
 
 
-@dataclass(frozen=True)
-class IndexEntry:
-    """One ``index.json`` entry: paths and camera, read lazily.
-
-    ``intrinsics`` is a dict (flat or Open3D layout) or an :class:`~scenecut3d.frame.Intrinsics`;
-    ``gt_info`` a JSON file with ``{"instances": {id: {"type": ...}}}`` or ``{"kinds": {id: type}}``.
-    """
-
-    id: str
-    rgb: Path
-    depth: Path
-    depth_scale: float
-    intrinsics: dict | Intrinsics
-    gt: Path | None = None
-    gt_info: Path | None = None
-
-    def frame(self) -> Frame:
-        intrinsics = self.intrinsics if isinstance(self.intrinsics, Intrinsics) else read_intrinsics(self.intrinsics)
-        return Frame.from_files(self.rgb, self.depth, intrinsics, self.depth_scale)
-
-    def ground_truth(self) -> np.ndarray | None:
-        """(H, W) int32 instance labels, 0 = void; None when the entry has none."""
-        return None if self.gt is None else read_ground_truth(self.gt)
-
-    def kinds(self) -> dict[int, str]:
-        """Instance id → "plane" | "object" from ``gt_info`` (empty without one)."""
-        return {} if self.gt_info is None else read_kinds(self.gt_info)
+def _images(folder: Path, extensions=_IMAGE_EXTENSIONS) -> dict[str, Path]:
+    """stem -> path of the image files directly in ``folder`` (PNG preferred over JPEG for one stem)."""
+    out = {}
+    for p in sorted(folder.iterdir()):
+        if p.is_file() and p.suffix.lower() in extensions:
+            if p.stem not in out or p.suffix.lower() == ".png":
+                out[p.stem] = p
+    return out
 
 
-def read_ground_truth(path) -> np.ndarray:
-    """(H, W) int32 instance labels, 0 = void, from a single-channel label image."""
-    labels = read_image(path)
-    if labels.ndim != 2:
-        raise ValueError(f"ground truth {os.fspath(path)!r} must be a single-channel image")
-    return labels.astype(np.int32)
+def _first_dir(root: Path, names) -> Path | None:
+    return next((root / n for n in names if (root / n).is_dir()), None)
 
 
-def read_kinds(path) -> dict[int, str]:
-    """Instance id → type from a JSON file with ``{"instances": {id: {"type": ...}}}`` or ``{"kinds": {id: type}}``."""
-    with open(path, encoding="utf-8") as f:
-        info = json.load(f)
-    if "instances" in info:
-        return {int(k): v["type"] for k, v in info["instances"].items()}
-    return {int(k): str(v) for k, v in info.get("kinds", {}).items()}
+def _has_subfolders(root: Path) -> bool:
+    return _first_dir(root, _COLOR_DIRS) is not None and _first_dir(root, _DEPTH_DIRS) is not None
 
 
-def read_index(path, *, with_gt: bool = False) -> list[IndexEntry]:
-    """Read an ``index.json``; with ``with_gt`` keep only the entries that have ground truth."""
-    path = Path(path)
+def _scan(root: Path) -> list[tuple[str, Path, Path, Path | None]]:
+    """(stem, colour, depth, ground truth or None) of every frame of a folder, in natural order of stems."""
+    frames = []
+    if _has_subfolders(root):
+        colors, depths = _images(_first_dir(root, _COLOR_DIRS)), _images(_first_dir(root, _DEPTH_DIRS))
+        gt_dir = _first_dir(root, _GT_DIRS)
+        gts = _images(gt_dir, (".png",)) if gt_dir is not None else {}
+        frames = [(stem, colors[stem], depths[stem], gts.get(stem)) for stem in colors.keys() & depths.keys()]
+    else:
+        files = _images(root)
+
+        def find(stem, suffixes):
+            return next((files[stem + s] for s in suffixes if stem + s in files), None)
+
+        for name in files:
+            if name.endswith("_depth"):
+                stem = name[: -len("_depth")]
+                color = find(stem, _COLOR_SUFFIXES)
+                if color is not None:
+                    frames.append((stem, color, files[name], find(stem, _GT_SUFFIXES)))
+    if not frames:
+        raise ValueError(f"no frames in {os.fspath(root)!r}: expected rgb/ and depth/ sub-folders with matching file "
+                         "names, <stem>_color.png and <stem>_depth.png files, or a TUM sequence's rgb.txt and depth.txt")
+    return sorted(frames, key=lambda f: _natural_key(f[0]))
+
+
+def _image_size(path: Path) -> tuple[int, int] | None:
+    from PIL import Image
+
     try:
-        entries = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise ValueError(f"cannot read index {os.fspath(path)!r}: {e.strerror or e}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"index {os.fspath(path)!r} is not valid JSON: {e}") from None
-    if not isinstance(entries, list):
-        raise ValueError(f"index {os.fspath(path)!r} must hold a JSON list of frames")
-    root = path.parent
+        with Image.open(path) as image:
+            return image.size
+    except Exception:  # noqa: BLE001 - an unreadable image is reported when the frame is read
+        return None
+
+
+def _folder_frames(root: Path, camera: _Camera) -> list[FrameRef]:
+    dataset, primesense = _dataset_name(root), Intrinsics.primesense()
     out = []
-    for i, e in enumerate(entries):
-        try:
-            out.append(IndexEntry(
-                id=str(e["id"]), rgb=root / e["rgb"], depth=root / e["depth"], depth_scale=float(e["depth_scale"]),
-                intrinsics=dict(e["intrinsics"]), gt=root / e["gt"] if e.get("gt") else None,
-                gt_info=root / e["gt_info"] if e.get("gt_info") else None))
-        except (KeyError, TypeError) as err:
-            raise ValueError(f"index {os.fspath(path)!r}, entry {i}: missing or bad field {err}") from None
-    return [e for e in out if e.gt is not None] if with_gt else out
+    for stem, color, depth, gt in _scan(root):
+        sidecar = root / f"{stem}.json"
+        meta = read_json_object(sidecar, "sidecar") if sidecar.is_file() else {}
+        intrinsics, scale = camera(meta, sidecar)
+        if intrinsics is None:
+            size = _image_size(color)
+            if size is not None and size != (primesense.width, primesense.height):
+                raise ValueError(
+                    f"no camera for frame {stem!r} of {os.fspath(root)!r} ({size[0]}×{size[1]}; Open3D's default "
+                    "camera is 640×480 only): pass intrinsics or a camera, or add intrinsics.json to the folder or "
+                    f"an \"intrinsics\" object to {stem}.json")
+            intrinsics = primesense
+        info = sidecar if gt is not None and "kinds" in meta else None
+        out.append(FrameRef(dataset, stem, color, depth, intrinsics, scale, gt, info))
+    return out
+
+
+def read_folder(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None,
+                with_gt: bool = False) -> Sequence:
+    """The frames of a folder of colour, depth and (optionally) ground-truth images.
+
+    See the module documentation for the two layouts (sub-folders, or flat ``{stem}_color.png`` /
+    ``{stem}_depth.png`` pairs with optional ``{stem}.json`` sidecars).
+
+    Parameters
+    ----------
+    path : str or path-like
+    intrinsics : Intrinsics, dict, JSON path or open3d PinholeCameraIntrinsic, optional
+        The camera of every frame. Otherwise, in order: each frame's sidecar, the folder's
+        ``intrinsics.json``, ``camera``, Open3D's PrimeSense default (640×480 frames only).
+    camera : str, optional
+        A name from :data:`CAMERAS`, used for frames without a sidecar or ``intrinsics.json``
+        camera (not together with ``intrinsics``).
+    depth_scale : float, optional
+        Raw depth units per metre (default: the sidecar's, else the intrinsics file's, else the
+        camera's, else 1000; see the module documentation).
+    with_gt : bool
+        Keep only the frames that have a ground-truth image.
+
+    Returns
+    -------
+    Sequence of FrameRef
+        In natural order of the stems (``f2`` before ``f10``); ``id`` is ``"<folder name>/<stem>"``,
+        ``name`` the stem; poses from a ``trajectory.log`` when present.
+
+    Raises
+    ------
+    ValueError
+        The folder does not exist, holds no frame, has a bad sidecar, trajectory or depth scale,
+        or a frame that is not 640×480 has no camera.
+    """
+    root = _check_root(path)
+    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, DEFAULT_DEPTH_SCALE))
+    if (root / "trajectory.log").is_file():
+        frames = _with_trajectory(frames, root)
+    if with_gt:
+        frames = [f for f in frames if f.gt is not None]
+    return Sequence(root, "folder", frames)

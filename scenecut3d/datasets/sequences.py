@@ -1,8 +1,10 @@
-"""RGB-D frames on disk: a folder of frames, a TUM RGB-D sequence, an ICL-NUIM / Open3D folder.
+"""Sequences of RGB-D frames on disk, whatever their layout: the frame references, the camera and
+depth-scale order, poses, and :func:`open_dataset` (a folder of frames, a TUM RGB-D sequence, an
+ICL-NUIM / Open3D folder, told from the files; one reader module per layout).
 
 Every reader returns a :class:`Sequence` (a list, with ``root``, ``kind`` and ``poses``) of
 :class:`FrameRef` items. A :class:`FrameRef` has the common dataset interface
-(:class:`scenecut3d.datasets.folder.Item`): ``.id`` (``"<folder name>/<name>"``), ``.frame()``,
+(:class:`scenecut3d.datasets.index.Item`): ``.id`` (``"<folder name>/<name>"``), ``.frame()``,
 ``.ground_truth()`` (None without one) and ``.kinds()``; plus ``.name`` (the frame's name in its
 dataset — file stem or TUM timestamp — which batch output folders are named after) and ``.pose``
 (camera-to-world, or None). The same folders therefore serve batch segmentation
@@ -10,7 +12,7 @@ dataset — file stem or TUM timestamp — which batch output folders are named 
 
 Layouts
 -------
-* **folder** (:func:`read_folder`), one of
+* **folder** (:func:`~scenecut3d.datasets.folder.read_folder`), one of
 
   - sub-folders: colour images in ``rgb/`` (or ``color/``, ``colour/``, ``image/``, ``images/``),
     depth in ``depth/`` (or ``depths/``), optional ground truth in ``gt/`` (or ``labels/``,
@@ -23,10 +25,10 @@ Layouts
   ``"depth_scale"``, ``"kinds"`` — the ground-truth instance types, ``{"1": "plane"}``), an
   ``intrinsics.json`` and a ``trajectory.log`` (poses). Frames are in natural order of their
   stems; a colour image without a depth image (or the reverse) is skipped.
-* **tum** (:func:`read_tum`): ``rgb.txt`` and ``depth.txt`` (``timestamp filename`` lines), each
+* **tum** (:func:`~scenecut3d.datasets.tum.read_tum`): ``rgb.txt`` and ``depth.txt`` (``timestamp filename`` lines), each
   colour image paired with the depth image nearest in time within 0.02 s as TUM's
   ``associate.py`` does; poses from ``groundtruth.txt`` when present. Depth scale 5000.
-* **icl** (:func:`read_icl`): the sub-folder layout with a ``trajectory.log`` (Open3D's
+* **icl** (:func:`~scenecut3d.datasets.icl.read_icl`): the sub-folder layout with a ``trajectory.log`` (Open3D's
   camera-to-world log format) giving the pose of every frame, as Open3D's reconstruction system
   and ICL-NUIM's Open3D copies use.
 
@@ -70,10 +72,10 @@ from pathlib import Path
 import numpy as np
 
 from ..frame import Frame, Intrinsics, _intrinsics_from_any, _parse_intrinsics, read_intrinsics, read_json_object
-from .folder import read_ground_truth, read_kinds
+from .index import read_ground_truth, read_kinds
 
 __all__ = ["CAMERAS", "CAMERA_DEPTH_SCALES", "DEFAULT_DEPTH_SCALE", "FrameRef", "Sequence", "open_dataset",
-           "read_folder", "read_tum", "read_icl", "read_trajectory_log", "associate", "camera_intrinsics", "frame_camera"]
+           "read_trajectory_log", "camera_intrinsics", "frame_camera"]
 
 # Published calibrations (TUM RGB-D "file formats" page: ROS default, fr1, fr2, fr3 colour cameras).
 CAMERAS = {
@@ -88,12 +90,6 @@ CAMERA_DEPTH_SCALES = {"primesense": 1000.0, "tum_fr1": 5000.0, "tum_fr2": 5000.
 DEFAULT_DEPTH_SCALE = 1000.0
 _TUM_DEPTH_SCALE = 5000.0
 
-_IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg")
-_COLOR_DIRS = ("rgb", "color", "colour", "image", "images")
-_DEPTH_DIRS = ("depth", "depths")
-_GT_DIRS = ("gt", "labels", "instances")
-_COLOR_SUFFIXES = ("_color", "_rgb", "_colour")
-_GT_SUFFIXES = ("_labels", "_gt", "_instances")
 
 
 def camera_intrinsics(name: str) -> Intrinsics:
@@ -306,143 +302,11 @@ def _dataset_name(root: Path) -> str:
     return Path(os.path.abspath(root)).name
 
 
-def _images(folder: Path, extensions=_IMAGE_EXTENSIONS) -> dict[str, Path]:
-    """stem -> path of the image files directly in ``folder`` (PNG preferred over JPEG for one stem)."""
-    out = {}
-    for p in sorted(folder.iterdir()):
-        if p.is_file() and p.suffix.lower() in extensions:
-            if p.stem not in out or p.suffix.lower() == ".png":
-                out[p.stem] = p
-    return out
-
-
-def _first_dir(root: Path, names) -> Path | None:
-    return next((root / n for n in names if (root / n).is_dir()), None)
-
-
-def _has_subfolders(root: Path) -> bool:
-    return _first_dir(root, _COLOR_DIRS) is not None and _first_dir(root, _DEPTH_DIRS) is not None
-
-
-def _scan(root: Path) -> list[tuple[str, Path, Path, Path | None]]:
-    """(stem, colour, depth, ground truth or None) of every frame of a folder, in natural order of stems."""
-    frames = []
-    if _has_subfolders(root):
-        colors, depths = _images(_first_dir(root, _COLOR_DIRS)), _images(_first_dir(root, _DEPTH_DIRS))
-        gt_dir = _first_dir(root, _GT_DIRS)
-        gts = _images(gt_dir, (".png",)) if gt_dir is not None else {}
-        frames = [(stem, colors[stem], depths[stem], gts.get(stem)) for stem in colors.keys() & depths.keys()]
-    else:
-        files = _images(root)
-
-        def find(stem, suffixes):
-            return next((files[stem + s] for s in suffixes if stem + s in files), None)
-
-        for name in files:
-            if name.endswith("_depth"):
-                stem = name[: -len("_depth")]
-                color = find(stem, _COLOR_SUFFIXES)
-                if color is not None:
-                    frames.append((stem, color, files[name], find(stem, _GT_SUFFIXES)))
-    if not frames:
-        raise ValueError(f"no frames in {os.fspath(root)!r}: expected rgb/ and depth/ sub-folders with matching file "
-                         "names, <stem>_color.png and <stem>_depth.png files, or a TUM sequence's rgb.txt and depth.txt")
-    return sorted(frames, key=lambda f: _natural_key(f[0]))
-
-
-def _image_size(path: Path) -> tuple[int, int] | None:
-    from PIL import Image
-
-    try:
-        with Image.open(path) as image:
-            return image.size
-    except Exception:  # noqa: BLE001 - an unreadable image is reported when the frame is read
-        return None
-
-
-def _folder_frames(root: Path, camera: _Camera) -> list[FrameRef]:
-    dataset, primesense = _dataset_name(root), Intrinsics.primesense()
-    out = []
-    for stem, color, depth, gt in _scan(root):
-        sidecar = root / f"{stem}.json"
-        meta = read_json_object(sidecar, "sidecar") if sidecar.is_file() else {}
-        intrinsics, scale = camera(meta, sidecar)
-        if intrinsics is None:
-            size = _image_size(color)
-            if size is not None and size != (primesense.width, primesense.height):
-                raise ValueError(
-                    f"no camera for frame {stem!r} of {os.fspath(root)!r} ({size[0]}×{size[1]}; Open3D's default "
-                    "camera is 640×480 only): pass intrinsics or a camera, or add intrinsics.json to the folder or "
-                    f"an \"intrinsics\" object to {stem}.json")
-            intrinsics = primesense
-        info = sidecar if gt is not None and "kinds" in meta else None
-        out.append(FrameRef(dataset, stem, color, depth, intrinsics, scale, gt, info))
-    return out
-
-
 def _with_trajectory(frames: list, root: Path) -> list:
     poses = read_trajectory_log(root / "trajectory.log")
     if len(poses) != len(frames):
         raise ValueError(f"dataset {os.fspath(root)!r}: trajectory.log has {len(poses)} poses for {len(frames)} frames")
     return [dataclasses.replace(f, pose=pose) for f, pose in zip(frames, poses)]
-
-
-def read_folder(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None,
-                with_gt: bool = False) -> Sequence:
-    """The frames of a folder of colour, depth and (optionally) ground-truth images.
-
-    See the module documentation for the two layouts (sub-folders, or flat ``{stem}_color.png`` /
-    ``{stem}_depth.png`` pairs with optional ``{stem}.json`` sidecars).
-
-    Parameters
-    ----------
-    path : str or path-like
-    intrinsics : Intrinsics, dict, JSON path or open3d PinholeCameraIntrinsic, optional
-        The camera of every frame. Otherwise, in order: each frame's sidecar, the folder's
-        ``intrinsics.json``, ``camera``, Open3D's PrimeSense default (640×480 frames only).
-    camera : str, optional
-        A name from :data:`CAMERAS`, used for frames without a sidecar or ``intrinsics.json``
-        camera (not together with ``intrinsics``).
-    depth_scale : float, optional
-        Raw depth units per metre (default: the sidecar's, else the intrinsics file's, else the
-        camera's, else 1000; see the module documentation).
-    with_gt : bool
-        Keep only the frames that have a ground-truth image.
-
-    Returns
-    -------
-    Sequence of FrameRef
-        In natural order of the stems (``f2`` before ``f10``); ``id`` is ``"<folder name>/<stem>"``,
-        ``name`` the stem; poses from a ``trajectory.log`` when present.
-
-    Raises
-    ------
-    ValueError
-        The folder does not exist, holds no frame, has a bad sidecar, trajectory or depth scale,
-        or a frame that is not 640×480 has no camera.
-    """
-    root = _check_root(path)
-    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, DEFAULT_DEPTH_SCALE))
-    if (root / "trajectory.log").is_file():
-        frames = _with_trajectory(frames, root)
-    if with_gt:
-        frames = [f for f in frames if f.gt is not None]
-    return Sequence(root, "folder", frames)
-
-
-def read_icl(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None) -> Sequence:
-    """Read an ICL-NUIM / Open3D folder: ``rgb/`` (or ``image/``, ...) + ``depth/``, ``trajectory.log``.
-
-    Frames pair colour and depth images by file stem; the k-th pose of ``trajectory.log`` is the
-    k-th frame's (natural order). Camera and depth scale as :func:`read_folder`.
-    """
-    root = _check_root(path)
-    if not _has_subfolders(root):
-        raise ValueError(f"dataset {os.fspath(root)!r}: an ICL-NUIM folder needs rgb/ (or image/) and depth/ subfolders")
-    if not (root / "trajectory.log").is_file():
-        raise ValueError(f"dataset {os.fspath(root)!r}: no trajectory.log")
-    frames = _folder_frames(root, _Camera(root, intrinsics, camera, depth_scale, DEFAULT_DEPTH_SCALE))
-    return Sequence(root, "icl", _with_trajectory(frames, root))
 
 
 def read_trajectory_log(path) -> np.ndarray:
@@ -470,139 +334,6 @@ def read_trajectory_log(path) -> np.ndarray:
     return poses
 
 
-def _read_tum_list(path: Path, columns: int) -> tuple[np.ndarray, list]:
-    """Timestamps and the first ``columns`` fields (timestamp text included) of a TUM list file (``#`` comments)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ValueError(f"cannot read {os.fspath(path)!r}: {e.strerror or e}") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"{os.fspath(path)!r} is not a text file") from None
-    stamps, rest = [], []
-    for number, line in enumerate(text.splitlines(), start=1):
-        fields = line.replace(",", " ").split()
-        if not fields or fields[0].startswith("#"):
-            continue
-        if len(fields) < columns:
-            raise ValueError(f"{os.fspath(path)}:{number}: expected {columns} fields, got {len(fields)}")
-        try:
-            stamps.append(float(fields[0]))
-        except ValueError:
-            raise ValueError(f"{os.fspath(path)}:{number}: bad timestamp {fields[0]!r}") from None
-        rest.append(fields[:columns])
-    return np.asarray(stamps, dtype=float), rest
-
-
-def associate(first, second, max_difference: float = 0.02, offset: float = 0.0) -> np.ndarray:
-    """Pair timestamps as TUM's ``associate.py``: closest pairs first, each timestamp used once.
-
-    Parameters
-    ----------
-    first, second : (N,), (M,) float
-        Timestamps in seconds.
-    max_difference : float
-        Largest ``|first - (second + offset)|`` of a pair.
-    offset : float
-        Added to ``second``.
-
-    Returns
-    -------
-    (K, 2) int64
-        Index pairs ``(i, j)`` into ``first`` and ``second``, sorted by ``first[i]``.
-    """
-    first, second = np.asarray(first, dtype=float), np.asarray(second, dtype=float) + offset
-    order = np.argsort(second, kind="stable")
-    sorted_second = second[order]
-    lo = np.searchsorted(sorted_second, first - max_difference, side="left")
-    hi = np.searchsorted(sorted_second, first + max_difference, side="right")
-    counts = hi - lo
-    i = np.repeat(np.arange(len(first)), counts)
-    # the k-th candidate of first[i] is sorted_second[lo[i] + k]
-    within = np.arange(len(i)) - np.repeat(np.cumsum(counts) - counts, counts)
-    j = order[np.repeat(lo, counts) + within]
-    diff = np.abs(first[i] - second[j])
-    keep = diff < max_difference
-    i, j, diff = i[keep], j[keep], diff[keep]
-    used_i, used_j, pairs = set(), set(), []
-    for k in np.lexsort((second[j], first[i], diff)):
-        if i[k] not in used_i and j[k] not in used_j:
-            used_i.add(i[k])
-            used_j.add(j[k])
-            pairs.append((i[k], j[k]))
-    pairs.sort(key=lambda p: first[p[0]])
-    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
-
-
-def _quaternion_pose(values) -> np.ndarray:
-    """4×4 from TUM's ``tx ty tz qx qy qz qw``."""
-    t, (x, y, z, w) = values[:3], values[3:] / np.linalg.norm(values[3:])
-    pose = np.eye(4)
-    pose[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
-    pose[:3, 3] = t
-    return pose
-
-
-def _tum_camera(root: Path) -> str | None:
-    """The name of the TUM camera in a sequence's folder name (``rgbd_dataset_freiburg1_xyz`` → ``tum_fr1``)."""
-    match = re.search(r"freiburg([123])", root.resolve().name)
-    return f"tum_fr{match.group(1)}" if match else None
-
-
-def read_tum(path, *, intrinsics=None, camera: str | None = None, depth_scale: float | None = None,
-             max_difference: float = 0.02) -> Sequence:
-    """Read a TUM RGB-D sequence folder (``rgb.txt``, ``depth.txt``, optional ``groundtruth.txt``).
-
-    Parameters
-    ----------
-    path : str or path-like
-    intrinsics, camera : optional
-        As :func:`read_folder`: ``intrinsics``, else ``intrinsics.json`` in the folder, else
-        ``camera``, else the calibration of the sensor in the folder name
-        (``rgbd_dataset_freiburg1_xyz`` → ``tum_fr1``).
-    depth_scale : float, optional
-        Raw depth units per metre (default: the intrinsics file's, else the camera's, else 5000,
-        TUM's; see the module documentation).
-    max_difference : float
-        Largest time difference (s) between an associated colour and depth image, and between
-        a colour image and its ground-truth pose.
-
-    Returns
-    -------
-    Sequence of FrameRef
-        One frame per associated pair, names the colour timestamps; poses from ``groundtruth.txt``
-        (nearest within ``max_difference``, else None).
-    """
-    root = _check_root(path)
-    for name in ("rgb.txt", "depth.txt"):
-        if not (root / name).is_file():
-            raise ValueError(f"dataset {os.fspath(root)!r}: a TUM sequence needs {name}")
-    intr, scale = _Camera(root, intrinsics, camera, depth_scale, _TUM_DEPTH_SCALE, _tum_camera(root))({}, None)
-    if intr is None:
-        raise ValueError(f"dataset {os.fspath(root)!r}: cannot tell the TUM camera from the folder name; "
-                         f"give intrinsics or a camera ({', '.join(c for c in CAMERAS if c.startswith('tum'))})")
-    rgb_t, rgb_files = _read_tum_list(root / "rgb.txt", 2)
-    depth_t, depth_files = _read_tum_list(root / "depth.txt", 2)
-    pairs = associate(rgb_t, depth_t, max_difference)
-    if not len(pairs):
-        raise ValueError(f"dataset {os.fspath(root)!r}: no colour and depth timestamps within {max_difference} s")
-    poses = [None] * len(pairs)
-    if (root / "groundtruth.txt").is_file():
-        gt_t, gt_values = _read_tum_list(root / "groundtruth.txt", 8)
-        try:
-            gt = np.array([g[1:] for g in gt_values], dtype=float)
-        except ValueError:
-            raise ValueError(f"{os.fspath(root / 'groundtruth.txt')}: poses must be 7 numbers") from None
-        for k, g in associate(rgb_t[pairs[:, 0]], gt_t, max_difference):
-            poses[k] = _quaternion_pose(gt[g])
-    dataset = _dataset_name(root)
-    frames = [FrameRef(dataset, rgb_files[i][0], root / rgb_files[i][1], root / depth_files[j][1], intr, scale,
-                       pose=pose, timestamp=float(rgb_t[i]))
-              for (i, j), pose in zip(pairs, poses)]
-    return Sequence(root, "tum", frames)
-
-
 def open_dataset(path, kind: str | None = None, *, intrinsics=None, camera: str | None = None,
                  depth_scale: float | None = None) -> Sequence:
     """Read a dataset folder, telling its layout from its files unless ``kind`` is given.
@@ -610,6 +341,10 @@ def open_dataset(path, kind: str | None = None, *, intrinsics=None, camera: str 
     ``rgb.txt`` + ``depth.txt`` → TUM; image subfolders with a ``trajectory.log`` → ICL-NUIM;
     otherwise a folder of frames. ``depth_scale`` None keeps each reader's default.
     """
+    from .folder import _has_subfolders, read_folder
+    from .icl import read_icl
+    from .tum import read_tum
+
     root = _check_root(path)
     if kind is None:
         if (root / "rgb.txt").is_file() and (root / "depth.txt").is_file():
