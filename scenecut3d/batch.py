@@ -39,7 +39,6 @@ import functools
 import itertools
 import multiprocessing
 import os
-import re
 import signal
 import sys
 import threading
@@ -61,11 +60,6 @@ DASK_INSTALL = "pip install 'scenecut3d[dask]'"
 # the lock makes the threads of one Dask worker share a single build.
 _pipelines: dict = {}
 _pipelines_lock = threading.Lock()
-
-# Temporary files of scenecut3d.export.atomic_paths (".<name>.<random><suffix>"), which a process
-# killed while writing leaves behind.
-_TEMPORARY_FILE = re.compile(r"\.(?:labels\.png|overlay\.png|segments\.json|scene\.glb|(?:plane|object)_\d{3,}\.ply"
-                             r"|" + re.escape(SUMMARY_FILE) + r")\.\w+\.(?:png|json|glb|ply)")
 
 # Frames per worker process at least, by default: starting one (imports, pipeline) costs about as
 # much as segmenting ten frames.
@@ -223,13 +217,6 @@ def _check_pipeline(config) -> None:
     _pipeline(config)
 
 
-def _remove_temporary_files(folder: Path) -> None:
-    if folder.is_dir():
-        for path in folder.iterdir():
-            if _TEMPORARY_FILE.fullmatch(path.name):
-                path.unlink(missing_ok=True)
-
-
 def _message(error: Exception) -> str:
     if isinstance(error, (ValueError, TypeError)):
         return str(error)
@@ -267,14 +254,14 @@ def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool =
     FrameResult
         ``failed`` with the message for any ``Exception`` (reading, segmenting or writing).
     """
-    from .export import write_outputs
+    from .export import is_finished, remove_temporary_files, write_outputs
 
     start = time.perf_counter()
     folder = Path(out) / frame_ref.name
-    if not overwrite and (folder / "segments.json").is_file():
+    if not overwrite and is_finished(folder):
         return FrameResult(frame_ref.name, "skipped")
     try:
-        _remove_temporary_files(folder)
+        remove_temporary_files(folder)
         seg = _pipeline(config)(frame_ref.frame(strict=strict))
         write_outputs(seg, folder, ply=ply, glb=glb)
     except Exception as e:  # noqa: BLE001 - a failing frame must not stop the batch
@@ -371,7 +358,7 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     from tqdm import tqdm
 
     from .datasets.sequences import Sequence, open_dataset
-    from .export import write_json
+    from .export import is_finished, remove_temporary_files, write_json
 
     for name, value in (("workers", workers), ("max_frames", max_frames)):
         if value is not None:
@@ -416,8 +403,8 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
                 else:
                     _check_pipeline(config)
                 out.mkdir(parents=True, exist_ok=True)
-                _remove_temporary_files(out)  # a summary being written when an earlier run was killed
-                todo = [ref for ref in frames if overwrite or not (out / ref.name / "segments.json").is_file()]
+                remove_temporary_files(out)  # a summary being written when an earlier run was killed
+                todo = [ref for ref in frames if overwrite or not is_finished(out / ref.name)]
                 names_todo = {ref.name for ref in todo}
                 skipped = [FrameResult(name, "skipped") for name in ids if name not in names_todo]
                 # The frames still to do are segmented even if a file appears meanwhile: a repeated attempt

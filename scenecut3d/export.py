@@ -24,12 +24,18 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_path", "atomic_paths", "write_png", "write_json", "save_images", "write_outputs",
+__all__ = ["LABELS_FILE", "OVERLAY_FILE", "SUMMARY_FILE", "SCENE_FILE", "is_finished", "remove_temporary_files",
+           "atomic_path", "atomic_paths", "write_png", "write_json", "save_images", "write_outputs",
            "export_segmentation", "write_glb", "build_scene", "segment_name", "FORMATS"]
 
 FORMATS = ("glb", "ply")
 
+#: The files of an export (:func:`write_outputs`); a folder holding ``SUMMARY_FILE`` holds a finished one.
+LABELS_FILE, OVERLAY_FILE, SUMMARY_FILE, SCENE_FILE = "labels.png", "overlay.png", "segments.json", "scene.glb"
+
 _SEGMENT_FILE = re.compile(r"(plane|object)_\d{3,}\.ply")
+# What atomic_paths names its temporary files: ".<name>.<16 hex digits><suffix>".
+_TEMPORARY_FILE = re.compile(r"\..+\.[0-9a-f]{16}(\.\w+)?")
 
 # glTF is y-up with the camera looking down -z; the camera frame is y-down, looking down +z.
 _CAMERA_TO_GLTF = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -82,7 +88,7 @@ def atomic_paths(paths):
     tmps = []
     try:
         for path in paths:
-            tmp = path.with_name(f".{path.name}.{secrets.token_hex(8)}{path.suffix}")
+            tmp = path.with_name(f".{path.name}.{secrets.token_hex(8)}{path.suffix}")  # see _TEMPORARY_FILE
             with _writing(path):
                 # the kernel applies the umask (and a folder's default ACL) to 0o666, as for any new file
                 os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
@@ -113,6 +119,20 @@ def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it to ``path`` only if the block succeeds."""
     with atomic_paths([path]) as (tmp,):
         yield tmp
+
+
+def is_finished(folder) -> bool:
+    """Whether ``folder`` holds a finished :func:`write_outputs` export (its ``segments.json``)."""
+    return (Path(folder) / SUMMARY_FILE).is_file()
+
+
+def remove_temporary_files(folder) -> None:
+    """Remove the temporary files a writer killed mid-write left in ``folder`` (if it exists)."""
+    folder = Path(folder)
+    if folder.is_dir():
+        for path in folder.iterdir():
+            if _TEMPORARY_FILE.fullmatch(path.name):
+                path.unlink(missing_ok=True)
 
 
 def _write_files(files: list) -> None:
@@ -262,11 +282,11 @@ def write_outputs(segmentation, folder, *, ply: bool = False, glb: bool = False)
                 files[segment_name(s)] = (folder / f"{segment_name(s)}.ply",
                                           functools.partial(_save_bytes, data=geometry[s.id].export(file_type="ply")))
     if glb:
-        files["glb"] = (folder / "scene.glb",
+        files["glb"] = (folder / SCENE_FILE,
                         functools.partial(_save_bytes, data=_build_scene(segmentation, geometry).export(file_type="glb")))
-    files["labels"] = (folder / "labels.png", functools.partial(_save_png, image=segmentation.labels.astype(np.uint16)))
-    files["overlay"] = (folder / "overlay.png", functools.partial(_save_png, image=segmentation.overlay()))
-    files["summary"] = (folder / "segments.json", functools.partial(_save_json, data=segmentation.to_dict()))
+    files["labels"] = (folder / LABELS_FILE, functools.partial(_save_png, image=segmentation.labels.astype(np.uint16)))
+    files["overlay"] = (folder / OVERLAY_FILE, functools.partial(_save_png, image=segmentation.overlay()))
+    files["summary"] = (folder / SUMMARY_FILE, functools.partial(_save_json, data=segmentation.to_dict()))
 
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)

@@ -393,11 +393,12 @@ def test_a_killed_batch_resumes_and_leaves_nothing_half_written(tmp_path, small_
     for name in finished:  # what the kill left is complete
         json.loads((out / name / "segments.json").read_text(encoding="utf-8"))
         assert read_image(out / name / "labels.png").shape == small_scene.depth.shape
-    # what a process killed while writing leaves: temporary files of a frame and of the summary
+    # what a process killed while writing leaves: temporary files of a frame and of the summary,
+    # named as scenecut3d.export.atomic_paths names them
     unfinished = sorted(set(names) - finished)[0]
     (out / unfinished).mkdir(exist_ok=True)
-    (out / unfinished / ".labels.png.k2x9_q1a.png").write_bytes(b"\x89PNG half")
-    (out / f".{SUMMARY_FILE}.3jd8s_0q.json").write_text('{"dataset": ')
+    (out / unfinished / ".labels.png.0f3a9c2e7b1d4a58.png").write_bytes(b"\x89PNG half")
+    (out / f".{SUMMARY_FILE}.9b8e7d6c5a4f3e2d.json").write_text('{"dataset": ')
 
     assert main(["batch", str(tmp_path / "data"), "-o", str(out), "--workers", "1"]) == 0
     report = json.loads((out / SUMMARY_FILE).read_text(encoding="utf-8"))

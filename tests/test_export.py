@@ -452,3 +452,23 @@ def test_a_failed_write_names_the_output_and_leaves_no_temporary_file(tmp_path, 
     with pytest.raises(OSError, match=r"cannot write s\.json in .*: No space left on device$") as error:
         write_json(tmp_path / "s.json", {})
     assert ".s.json." not in str(error.value) and listing(tmp_path) == []
+
+
+def test_the_export_recognises_its_own_temporary_files_and_finished_folders(tmp_path):
+    """What batch asks of the export: which files a killed writer left behind, and whether a folder is finished."""
+    from scenecut3d.export import SUMMARY_FILE, atomic_paths, is_finished, remove_temporary_files
+
+    (tmp_path / "labels.png").write_bytes(b"kept")
+    (tmp_path / ".notes.txt").write_text("kept: not a temporary file of the export")
+    assert not is_finished(tmp_path)
+    with pytest.raises(RuntimeError):
+        with atomic_paths([tmp_path / SUMMARY_FILE, tmp_path / "object_001.ply"]) as tmps:
+            for tmp in tmps:
+                tmp.write_bytes(b"partial")
+            leftovers = [tmp.read_bytes() for tmp in tmps]  # as a killed process would leave them
+            remove_temporary_files(tmp_path)
+            assert not any(tmp.exists() for tmp in tmps) and leftovers == [b"partial", b"partial"]
+            raise RuntimeError
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".notes.txt", "labels.png"]
+    (tmp_path / SUMMARY_FILE).write_text("{}")
+    assert is_finished(tmp_path)
