@@ -314,42 +314,60 @@ class Segmentation:
         return SegmentClouds(clouds, pixels)
 
     def plane_meshes(self) -> dict:
-        """One ``trimesh.Trimesh`` per planar segment, lying on its fitted plane.
+        """One ``trimesh.Trimesh`` per planar segment: the footprints of its measured pixels on its plane.
 
-        Every pixel of the segment with a valid point becomes the vertex where its ray
-        ``((u - cx) / fx, (v - cy) / fy, 1)`` meets :attr:`Segment.plane`, coloured with the pixel's
-        colour. Grid cells with all four corners such pixels become two triangles, cells with three
-        corners one, so what occludes the plane and where it has no depth stay holes: the mesh
-        covers what was measured, as :attr:`Segment.area` does (less half a pixel along its
-        borders), and reaches no farther than the segment's points. Pixels whose ray meets the plane
-        behind the camera or at a grazing angle are left out. Triangles face the camera (their
-        normals agree with the plane's).
+        Every pixel of the segment with a valid point becomes the quad where the rays through its
+        four corners ``((u ± 1/2 - cx) / fx, (v ± 1/2 - cy) / fy, 1)`` meet :attr:`Segment.plane`
+        (two triangles; neighbouring pixels share corners), so the mesh covers exactly what was
+        measured, as :attr:`Segment.area` does: what occludes the plane and where it has no depth
+        stay holes, and it reaches no farther than the segment's points. A pixel one of whose
+        corner rays meets the plane behind the camera, at a grazing angle or more than 25 % away
+        from the pixel's measured depth (near the horizon) is left out. Each
+        vertex has the mean colour of the segment's pixels around it; triangles face the camera
+        (their normals agree with the plane's).
 
         Returns
         -------
         dict of int to trimesh.Trimesh
-            Keyed by segment id, in camera coordinates (metres); a mesh without faces when no grid
-            cell of the segment qualifies.
+            Keyed by segment id, in camera coordinates (metres); a mesh without faces when no
+            pixel of the segment qualifies.
         """
+        import trimesh
+
         k = self.frame.intrinsics
         h, w = self.labels.shape
-        planes = np.zeros((len(self.segments) + 1, 4))
+        # corner (i, j) of the (H + 1) × (W + 1) grid is the image point (u, v) = (j - 1/2, i - 1/2)
+        cu = (np.arange(w + 1) - 0.5 - k.cx) / k.fx
+        cv = (np.arange(h + 1) - 0.5 - k.cy) / k.fy
+        corner_rays = np.stack(np.broadcast_arrays(cu[None, :], cv[:, None], 1.0), axis=-1).reshape(-1, 3)
+        colors = self.frame.color.reshape(-1, 3).astype(np.float64)
+        meshes = {}
         for s in self.planes:
-            planes[s.id] = s.plane
-        rays = np.empty((h, w, 3))
-        rays[:, :, 0] = (np.arange(w) - k.cx) / k.fx
-        rays[:, :, 1] = ((np.arange(h) - k.cy) / k.fy)[:, None]
-        rays[:, :, 2] = 1.0
-        rays = rays.reshape(-1, 3)
-        plane = planes[self.labels.ravel()]
-        facing = np.einsum("ij,ij->i", rays, plane[:, :3])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            # Ray-plane intersection depth; unit normal, so cos(angle to the ray) = -facing / |ray|.
-            z = -plane[:, 3] / facing
-            usable = (-facing > _MIN_RAY_COSINE * np.linalg.norm(rays, axis=1)) & (z > 0) & self.frame.valid.ravel()
-        triangles, tri_labels = _grid_triangles(self.labels, usable.reshape(h, w))
-        points = rays * np.where(usable, z, 0.0)[:, None]
-        return self._meshes(self.planes, triangles, tri_labels, points)
+            pixels = s.indices  # the segment's pixels with a valid point
+            v, u = np.divmod(pixels, w)
+            a = v * (w + 1) + u
+            quads = np.stack([a, a + w + 1, a + 1, a + w + 2], axis=1)  # (v, u), (v+1, u), (v, u+1), (v+1, u+1)
+            rays = corner_rays[quads]
+            facing = rays @ s.plane[:3]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                # ray-plane intersection depth; unit normal, so cos(angle to the ray) = -facing / |ray|
+                z = -s.plane[3] / facing
+                measured = self.frame.xyz.reshape(-1, 3)[pixels, 2].astype(np.float64)[:, None]
+                usable = ((-facing > _MIN_RAY_COSINE * np.linalg.norm(rays, axis=2)) & (z > 0)
+                          & (np.abs(z - measured) <= _MAX_CORNER_DEPARTURE * measured)).all(axis=1)
+            corners, faces = np.unique(quads[usable], return_inverse=True)
+            faces = faces.reshape(-1, 4)
+            # corner depth from its ray, the same for every pixel around it
+            depth = -s.plane[3] / (corner_rays[corners] @ s.plane[:3])
+            around = np.bincount(faces.ravel(), minlength=len(corners))
+            mean = np.stack([np.bincount(faces.ravel(), weights=np.repeat(colors[pixels[usable], c], 4),
+                                         minlength=len(corners)) for c in range(3)], axis=1) / np.maximum(around, 1)[:, None]
+            rgba = np.concatenate([np.rint(mean), np.full((len(corners), 1), 255.0)], axis=1).astype(np.uint8)
+            # (a, b, c) and (c, b, d) wind counter-clockwise in the image: they face the camera
+            triangles = np.concatenate([faces[:, [0, 1, 2]], faces[:, [2, 1, 3]]])
+            meshes[s.id] = trimesh.Trimesh(vertices=corner_rays[corners] * depth[:, None], faces=triangles,
+                                           vertex_colors=rgba, process=False)
+        return meshes
 
     def object_meshes(self, slope_limit: float = 10.0) -> dict:
         """The visible surface of each object, triangulated on the organized grid.
@@ -420,8 +438,11 @@ class Segmentation:
         return meshes
 
 
-# Plane-mesh vertices whose ray meets the plane at less than ~2.9° are dropped as grazing.
+# A plane-mesh pixel is left out when a corner ray meets the plane at less than ~2.9° (grazing),
+# or farther than 25 % from the pixel's measured depth (near the horizon, where a half-pixel step
+# runs far along the plane, and where the fit departs from far noisy depth).
 _MIN_RAY_COSINE = 0.05
+_MAX_CORNER_DEPARTURE = 0.25
 # A segment's points are flat (or collinear) when their spread across is below this share of
 # their largest spread (singular values of the centred points).
 _FLAT_SPREAD = 1e-6

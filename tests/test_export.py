@@ -278,7 +278,7 @@ def test_ply_export_writes_every_segment_and_the_images(tmp_path, small_segmenta
             vertices = np.asarray(mesh.vertices)
             assert len(mesh.triangles) > 0 and mesh.has_vertex_colors()
             assert np.abs(vertices @ s.plane[:3] + s.plane[3]).max() < 1e-3
-            assert len(vertices) <= s.pixel_count
+            assert len(mesh.triangles) <= 2 * s.point_count  # a quad per measured pixel at most
         elif len(object_meshes[s.id].faces):
             assert isinstance(loaded, trimesh.Trimesh)
             assert len(loaded.faces) == len(object_meshes[s.id].faces)

@@ -90,23 +90,28 @@ def test_plane_mesh_keeps_the_occluder_as_a_hole(occluded_wall):
     assert list(meshes) == [1]
     mesh = meshes[1]
     assert isinstance(mesh, trimesh.Trimesh)
-    # 39×29 cells; the 6×6 cells touching the 5×5 hole lose their triangles, except the four
-    # corner cells that keep three wall corners and one triangle.
-    # Each of the three depthless wall pixels takes the 8 triangles of its 4 cells and gives back
-    # one per cell (three corners left).
-    assert len(mesh.faces) == 2 * (39 * 29 - 36) + 4 - 3 * 4
-    assert len(mesh.vertices) == H * W - 25 - 3  # every wall pixel with depth
+    measured = (occluded_wall.labels == 1) & occluded_wall.frame.valid  # all but the box and 3 holes
+    assert measured.sum() == H * W - 25 - 3
+    assert len(mesh.faces) == 2 * measured.sum()  # a quad per measured pixel
+    # its corners: the (H + 1) × (W + 1) grid less the 4×4 inside the box's 5×5 pixels
+    assert len(mesh.vertices) == (H + 1) * (W + 1) - 16
     np.testing.assert_allclose(mesh.vertices[:, 2], 2.0, atol=1e-12)
-    rows, cols = pixel_of(mesh.vertices)
-    assert (occluded_wall.labels[rows, cols] == 1).all()
+    rows, cols = pixel_of(mesh.triangles_center)  # a triangle lies inside its pixel
+    assert measured[rows, cols].all()
+    assert np.bincount(rows * W + cols, minlength=H * W)[measured.ravel()].tolist() == [2] * measured.sum()
     # no triangle covers the box: face centroids stay out of the pixels' square [15, 19]×[10, 14]
     u = mesh.triangles_center[:, 0] / 2.0 * K.fx + K.cx
     v = mesh.triangles_center[:, 1] / 2.0 * K.fy + K.cy
     assert not ((u > 14.5) & (u < 19.5) & (v > 9.5) & (v < 14.5)).any()
-    # facing the camera, and the colours are the pixels'
+    # facing the camera; a corner's colour is the mean of the measured wall pixels around it
     assert (mesh.face_normals[:, 2] < -0.999).all()
-    np.testing.assert_array_equal(mesh.visual.vertex_colors[:, :3], occluded_wall.frame.color[rows, cols])
-    assert mesh.area == pytest.approx((39 * 29 - 36 + 2 - 3 * 2) * (2.0 / 50.0) ** 2)
+    corner_v, corner_u = pixel_of(mesh.vertices + np.array([0.5 * 2.0 / K.fx, 0.5 * 2.0 / K.fy, 0.0]))
+    colors = occluded_wall.frame.color.astype(float)
+    for vertex, (i, j) in enumerate(zip(corner_v, corner_u)):
+        around = [(r, c) for r in (i - 1, i) for c in (j - 1, j) if 0 <= r < H and 0 <= c < W and measured[r, c]]
+        expected = np.rint(np.mean([colors[r, c] for r, c in around], axis=0))
+        np.testing.assert_array_equal(mesh.visual.vertex_colors[vertex, :3], expected)
+    assert mesh.area == pytest.approx(measured.sum() * (2.0 / 50.0) ** 2)  # each pixel's footprint
 
 
 def test_plane_meshes_lie_on_their_planes(small_segmentation):
@@ -118,12 +123,12 @@ def test_plane_meshes_lie_on_their_planes(small_segmentation):
         assert len(mesh.faces) > 0.5 * s.pixel_count
         distance = mesh.vertices @ s.plane[:3] + s.plane[3]
         assert np.abs(distance).max() < 1e-3
-        rows, cols = pixel_of(mesh.vertices, seg.frame.intrinsics)
-        assert (seg.labels[rows, cols] == s.id).all()
-        assert len(mesh.vertices) <= s.pixel_count
+        rows, cols = pixel_of(mesh.triangles_center, seg.frame.intrinsics)
+        assert (seg.labels[rows, cols] == s.id).all() and seg.frame.valid[rows, cols].all()
+        assert len(mesh.faces) <= 2 * s.point_count
         assert (mesh.face_normals @ s.plane[:3] > 0.99).all()
-        # the same visible surface as the segment's area (from the points' footprints)
-        assert mesh.area == pytest.approx(s.area, rel=0.15)
+        # the same visible surface as the segment's area (the points' footprints)
+        assert mesh.area == pytest.approx(s.area, rel=0.02)
 
 
 # -- object meshes ---------------------------------------------------------------------------------
@@ -232,10 +237,11 @@ def test_plane_mesh_is_not_extruded_over_depthless_pixels():
     z = seg.frame.depth.ravel()[wall.indices].astype(np.float64)
     wall.area = float(np.sum(z ** 3) / (K.fx * K.fy * 2.0))  # the pipeline's area: the points' footprints
     mesh = seg.plane_meshes()[1]
-    assert mesh.area == pytest.approx(wall.area, rel=0.1)
+    assert mesh.area == pytest.approx(wall.area, rel=0.01)
     points = seg.frame.xyz.reshape(-1, 3)[wall.indices]
-    assert (mesh.vertices >= points.min(axis=0) - 1e-6).all() and (mesh.vertices <= points.max(axis=0) + 1e-6).all()
-    rows, cols = pixel_of(mesh.vertices)
+    reach = 0.5 * points[:, 2].max() / K.fx * 2  # a pixel's footprint beyond the outermost points, at most
+    assert (mesh.vertices >= points.min(axis=0) - reach).all() and (mesh.vertices <= points.max(axis=0) + reach).all()
+    rows, cols = pixel_of(mesh.triangles_center)
     assert seg.frame.valid[rows, cols].all()
 
 
@@ -246,11 +252,13 @@ def test_plane_meshes_of_a_frame_with_holes(holey_segmentation):
     assert seg.planes
     for s in seg.planes:
         mesh, points = meshes[s.id], xyz[s.indices]
-        assert mesh.area == pytest.approx(s.area, rel=0.1)
-        # vertices are the points' pixels' rays meeting the fitted plane: within the sensor noise of them
-        assert (mesh.vertices >= points.min(axis=0) - 0.01).all() and (mesh.vertices <= points.max(axis=0) + 0.01).all()
-        rows, cols = pixel_of(mesh.vertices, seg.frame.intrinsics)
-        assert seg.frame.valid[rows, cols].all()
+        assert mesh.area == pytest.approx(s.area, rel=0.02)
+        # vertices are the points' pixels' corner rays meeting the fitted plane: within the sensor noise
+        # and a pixel's footprint of them
+        reach = 0.01 + points[:, 2].max() / seg.frame.intrinsics.fx
+        assert (mesh.vertices >= points.min(axis=0) - reach).all() and (mesh.vertices <= points.max(axis=0) + reach).all()
+        rows, cols = pixel_of(mesh.triangles_center, seg.frame.intrinsics)
+        assert seg.frame.valid[rows, cols].all() and (seg.labels[rows, cols] == s.id).all()
 
 
 def test_no_segment_without_points_and_labels_match_segments(holey_segmentation):
