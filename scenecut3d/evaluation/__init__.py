@@ -60,6 +60,7 @@ from ._covering import segmentation_covering, swapped_segmentation_covering
 from ._evaluate import evaluate
 from ._f_op import AREA_PERCENTILE, BETA, GAMMA_OBJ, GAMMA_PART, f_op
 from ._f_region import f_region
+from ._objects import BOUNDARY_TOLERANCE, DETECTION_THRESHOLD, ObjectMetrics, object_metrics
 from ._sets import load_dataset
 
 __all__ = [
@@ -75,6 +76,10 @@ __all__ = [
     "boundary_prf",
     "boundary_pr_curve",
     "evaluate",
+    "ObjectMetrics",
+    "object_metrics",
+    "BOUNDARY_TOLERANCE",
+    "DETECTION_THRESHOLD",
     "load_dataset",
     "GAMMA_OBJ",
     "GAMMA_PART",
