@@ -47,6 +47,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ._signals import Terminated  # defined there so that the CLI catches it without importing this module
 from ._validate import positive_integer
 
 __all__ = ["FrameResult", "BatchSummary", "Terminated", "segment_frame", "segment_dataset", "default_workers",
@@ -66,13 +67,6 @@ _pipelines_lock = threading.Lock()
 _FRAMES_PER_PROCESS = 16
 
 _WORKER_DIED = "its worker process died while segmenting it (a crash, out of memory or killed)"
-
-
-class Terminated(SystemExit):
-    """SIGTERM during :func:`segment_dataset`, raised in its (main) thread; exit status 143 (128 + SIGTERM)."""
-
-    def __init__(self):
-        super().__init__(128 + signal.SIGTERM)
 
 
 @dataclass

@@ -16,6 +16,9 @@ import sys
 import warnings
 from pathlib import Path
 
+from ._cameras import CAMERA_NAMES
+from ._signals import Terminated
+
 __all__ = ["main"]
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_FRAMES_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 130, 143
@@ -122,13 +125,11 @@ def _batch(args) -> int:
 
 
 def _add_camera(parser, required: bool) -> None:
-    from .datasets.sequences import CAMERAS
-
     camera = parser.add_mutually_exclusive_group(required=required)
     camera.add_argument("--intrinsics", type=Path,
                         help="intrinsics JSON: flat fx/fy/cx/cy/width/height, Open3D's camera intrinsic or parameters, "
                              "or ROS CameraInfo (width, height, K); its depth_scale, if any, is the depth scale")
-    camera.add_argument("--camera", choices=list(CAMERAS),
+    camera.add_argument("--camera", choices=list(CAMERA_NAMES),
                         help="a known camera: Open3D's PrimeSense default (depth scale 1000) or TUM's fr1/fr2/fr3 "
                              "calibration (depth scale 5000)")
 
@@ -209,8 +210,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from .batch import Terminated
-
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)

@@ -86,7 +86,9 @@ class Intrinsics:
     @classmethod
     def primesense(cls) -> "Intrinsics":
         """Open3D's ``PinholeCameraIntrinsicParameters.PrimeSenseDefault``: 640×480, f = 525, c = (319.5, 239.5)."""
-        return cls(640, 480, 525.0, 525.0, 319.5, 239.5)
+        from ._cameras import CAMERA_TABLE
+
+        return cls(*CAMERA_TABLE["primesense"][0])
 
     @classmethod
     def from_open3d(cls, intrinsic) -> "Intrinsics":

@@ -182,9 +182,10 @@ def test_segment_every_format(cli, small_scene, tmp_path, capsys):
         path = out / f"{s['kind']}_{s['id']:03d}.ply"
         if s["point_count"]:
             geometry = trimesh.load(path)
-            count = len(geometry.vertices)
-            # a plane mesh has a vertex per pixel at most, an object mesh or cloud one per point
-            assert 0 < count <= (s["pixel_count"] if s["kind"] == "plane" else s["point_count"])
+            if s["kind"] == "plane":  # a quad (two triangles) per measured pixel at most
+                assert 0 < len(geometry.faces) <= 2 * s["point_count"]
+            else:  # an object mesh or cloud has a vertex per point at most
+                assert 0 < len(geometry.vertices) <= s["point_count"]
 
 
 # -- batch -----------------------------------------------------------------------------------------

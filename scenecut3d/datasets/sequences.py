@@ -71,21 +71,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .._cameras import CAMERA_TABLE
 from ..frame import Frame, Intrinsics, _intrinsics_from_any, _parse_intrinsics, read_intrinsics, read_json_object
 from .index import read_ground_truth, read_kinds
 
 __all__ = ["CAMERAS", "CAMERA_DEPTH_SCALES", "DEFAULT_DEPTH_SCALE", "FrameRef", "Sequence", "open_dataset",
            "read_trajectory_log", "camera_intrinsics", "frame_camera"]
 
-# Published calibrations (TUM RGB-D "file formats" page: ROS default, fr1, fr2, fr3 colour cameras).
-CAMERAS = {
-    "primesense": Intrinsics.primesense(),
-    "tum_fr1": Intrinsics(640, 480, 517.3, 516.5, 318.6, 255.3),
-    "tum_fr2": Intrinsics(640, 480, 520.9, 521.0, 325.1, 249.7),
-    "tum_fr3": Intrinsics(640, 480, 535.4, 539.2, 320.1, 247.6),
-}
+# Published calibrations (TUM RGB-D "file formats" page: ROS default, fr1, fr2, fr3 colour cameras), from the
+# table the CLI lists the names of without importing numpy.
+CAMERAS = {name: Intrinsics(*calibration) for name, (calibration, _) in CAMERA_TABLE.items()}
 #: Raw depth units per metre of each camera of :data:`CAMERAS`: TUM's PNGs are 1/5000 m, PrimeSense's millimetres.
-CAMERA_DEPTH_SCALES = {"primesense": 1000.0, "tum_fr1": 5000.0, "tum_fr2": 5000.0, "tum_fr3": 5000.0}
+CAMERA_DEPTH_SCALES = {name: depth_scale for name, (_, depth_scale) in CAMERA_TABLE.items()}
 #: Depth scale when nothing gives one: millimetres (NYU, Kinect, RealSense).
 DEFAULT_DEPTH_SCALE = 1000.0
 _TUM_DEPTH_SCALE = 5000.0
