@@ -232,7 +232,7 @@ def test_unusable_models_are_clear_errors(tmp_path, sobel):
 
 def test_missing_onnxruntime_says_what_to_install(monkeypatch, sobel):
     monkeypatch.setitem(sys.modules, "onnxruntime", None)
-    with pytest.raises(ImportError, match=r"pip install 'scenecut3d\[onnx\]'"):
+    with pytest.raises(ImportError, match=r"needs onnxruntime: pip install onnxruntime"):
         OnnxBoundaryDetector(sobel)
     # the rest of the package does not need it
     assert isinstance(detector_from_config(SceneCutConfig(boundary_model="geometric")), GeometricBoundaryDetector)

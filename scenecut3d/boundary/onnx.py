@@ -113,7 +113,7 @@ def _onnxruntime():
         import onnxruntime
     except ImportError as e:
         raise ImportError("OnnxBoundaryDetector (the default boundary detector) needs onnxruntime: "
-                          "pip install 'scenecut3d[onnx]' (or boundary_model='geometric')") from e
+                          "pip install onnxruntime (or boundary_model='geometric')") from e
     return onnxruntime
 
 
