@@ -221,16 +221,17 @@ def build_scene(segmentation):
     the rest of that summary: conventions, version, image size, intrinsics, depth scale, source
     files and config.
     """
-    return _build_scene(segmentation, _segment_geometry(segmentation))
+    return _build_scene(segmentation, _segment_geometry(segmentation), segmentation.to_dict())
 
 
-def _build_scene(segmentation, geometry: dict):
+def _build_scene(segmentation, geometry: dict, summary: dict):
+    """:func:`build_scene` from the segments' geometry and the segmentation's ``to_dict()``, computed once."""
     import trimesh
 
     if all(g is None for g in geometry.values()):
         raise ValueError("cannot build a GLB scene: no segment has a valid point")
     scene = trimesh.Scene()
-    summary = segmentation.to_dict()
+    summary = dict(summary)
     entries = summary.pop("segments")
     scene.metadata.update(summary)
     scene.graph.update(frame_to="camera_frame", frame_from=scene.graph.base_frame, matrix=_CAMERA_TO_GLTF)
@@ -275,6 +276,7 @@ def write_outputs(segmentation, folder, *, ply: bool = False, glb: bool = False)
     if segmentation.labels.max() > np.iinfo(np.uint16).max:
         raise ValueError("more than 65535 segments do not fit a 16-bit label PNG")
     files = {}
+    summary = segmentation.to_dict()
     geometry = _segment_geometry(segmentation) if ply or glb else None
     if ply:
         for s in segmentation.segments:
@@ -283,10 +285,10 @@ def write_outputs(segmentation, folder, *, ply: bool = False, glb: bool = False)
                                           functools.partial(_save_bytes, data=geometry[s.id].export(file_type="ply")))
     if glb:
         files["glb"] = (folder / SCENE_FILE,
-                        functools.partial(_save_bytes, data=_build_scene(segmentation, geometry).export(file_type="glb")))
+                        functools.partial(_save_bytes, data=_build_scene(segmentation, geometry, summary).export(file_type="glb")))
     files["labels"] = (folder / LABELS_FILE, functools.partial(_save_png, image=segmentation.labels.astype(np.uint16)))
     files["overlay"] = (folder / OVERLAY_FILE, functools.partial(_save_png, image=segmentation.overlay()))
-    files["summary"] = (folder / SUMMARY_FILE, functools.partial(_save_json, data=segmentation.to_dict()))
+    files["summary"] = (folder / SUMMARY_FILE, functools.partial(_save_json, data=summary))
 
     created = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
