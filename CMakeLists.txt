@@ -21,8 +21,8 @@ find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
 find_package(pybind11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 # common: point clouds; features: normals, edges; segmentation: planes, connected components,
-# supervoxels and LCCP.
-find_package(PCL 1.10 REQUIRED COMPONENTS common features segmentation)
+# supervoxels and LCCP; io: PCD files.
+find_package(PCL 1.10 REQUIRED COMPONENTS common features segmentation io)
 
 pybind11_add_module(_native
     native/bindings.cpp
@@ -30,8 +30,19 @@ pybind11_add_module(_native
     native/moments.cpp
     native/edges.cpp
     native/organized_segmentation.cpp
-    native/lccp.cpp)
+    native/lccp.cpp
+    native/pcd_io.cpp
+    native/owt.cpp)
 target_include_directories(_native PRIVATE ${PCL_INCLUDE_DIRS} native)
+# higra's C++ headers (and the xtensor it bundles), shipped in its wheel: owt.cpp calls its
+# mean_pb_hierarchy with the GIL released.
+execute_process(COMMAND "${Python_EXECUTABLE}" -c "import higra; print(higra.get_include(), higra.get_lib_include(), sep=';')"
+                OUTPUT_VARIABLE HIGRA_INCLUDE_DIRS OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE higra_found)
+if(NOT higra_found EQUAL 0)
+  message(FATAL_ERROR "higra (pip install higra) is needed at build time for its C++ headers")
+endif()
+set_source_files_properties(native/owt.cpp PROPERTIES INCLUDE_DIRECTORIES "${HIGRA_INCLUDE_DIRS}"
+                            COMPILE_OPTIONS "-Wno-unused-local-typedefs")
 target_compile_definitions(_native PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(_native PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_link_libraries(_native PRIVATE ${PCL_LIBRARIES} Threads::Threads)

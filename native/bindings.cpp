@@ -9,9 +9,11 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <array>
 #include <climits>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -20,6 +22,7 @@
 #include <pcl/pcl_config.h>
 
 #include "scenecut_native.hpp"
+#include "owt.hpp"
 
 namespace py = pybind11;
 
@@ -378,6 +381,130 @@ py::tuple lccp_segmentation(const py::object& xyz_obj, const py::object& rgb_obj
   return py::make_tuple(segments, supervoxels);
 }
 
+// numpy type code of a PCLPointField datatype ("" if unknown).
+std::string numpy_format(std::uint8_t datatype) {
+  switch (datatype) {
+    case pcl::PCLPointField::INT8: return "i1";
+    case pcl::PCLPointField::UINT8: return "u1";
+    case pcl::PCLPointField::INT16: return "i2";
+    case pcl::PCLPointField::UINT16: return "u2";
+    case pcl::PCLPointField::INT32: return "i4";
+    case pcl::PCLPointField::UINT32: return "u4";
+    case pcl::PCLPointField::INT64: return "i8";
+    case pcl::PCLPointField::UINT64: return "u8";
+    case pcl::PCLPointField::FLOAT32: return "f4";
+    case pcl::PCLPointField::FLOAT64: return "f8";
+    case pcl::PCLPointField::BOOL: return "?";
+    default: return "";
+  }
+}
+
+py::dict read_pcd(const std::string& path) {
+  scenecut::PCDFile file;
+  {
+    py::gil_scoped_release release;
+    file = scenecut::read_pcd(path);
+  }
+  const pcl::PCLPointCloud2& cloud = file.cloud;
+  py::list fields;
+  for (const auto& f : cloud.fields)
+    fields.append(py::make_tuple(f.name, f.offset, numpy_format(f.datatype), f.count));
+  // The points stay in PCL's buffer, handed to numpy without a copy.
+  auto* data = new std::vector<std::uint8_t>(std::move(file.cloud.data));
+  py::capsule owner(data, [](void* p) { delete static_cast<std::vector<std::uint8_t>*>(p); });
+  py::array_t<std::uint8_t> bytes({static_cast<py::ssize_t>(data->size())}, {py::ssize_t(1)}, data->data(), owner);
+  py::dict out;
+  out["width"] = file.cloud.width;
+  out["height"] = file.cloud.height;
+  out["point_step"] = file.cloud.point_step;
+  out["row_step"] = file.cloud.row_step;
+  out["is_bigendian"] = static_cast<bool>(file.cloud.is_bigendian);
+  out["is_dense"] = static_cast<bool>(file.cloud.is_dense);
+  out["fields"] = fields;
+  out["data"] = bytes;
+  out["origin"] = py::make_tuple(file.origin[0], file.origin[1], file.origin[2], file.origin[3]);
+  out["orientation"] = py::make_tuple(file.orientation[0], file.orientation[1], file.orientation[2], file.orientation[3]);
+  return out;
+}
+
+void write_pcd_xyzrgbl(const std::string& path, const py::object& xyz_obj, const py::object& rgb_obj,
+                       const py::object& labels_obj, bool compressed, const std::array<double, 3>& origin,
+                       const std::array<double, 4>& orientation) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  auto rgb = require<std::uint8_t>(rgb_obj, "rgb", {-1, -1, 3}, "(H, W, 3)");
+  auto labels = require<std::uint32_t>(labels_obj, "labels", {-1, -1}, "(H, W)");
+  const ImageSize size = image_size(xyz, "xyz", 1);
+  same_size(rgb, "rgb", size, "xyz", "(H, W, 3)");
+  same_size(labels, "labels", size, "xyz", "(H, W)");
+  float viewpoint_origin[3], viewpoint_orientation[4];
+  double norm = 0;
+  for (int k = 0; k < 4; ++k) norm += orientation[k] * orientation[k];
+  if (!(std::fabs(std::sqrt(norm) - 1) < 1e-3))
+    throw py::value_error("orientation must be a unit quaternion (w, x, y, z), got norm " + std::to_string(std::sqrt(norm)));
+  for (int k = 0; k < 3; ++k) viewpoint_origin[k] = static_cast<float>(finite(origin[k], "origin"));
+  for (int k = 0; k < 4; ++k) viewpoint_orientation[k] = static_cast<float>(orientation[k]);
+  const float* pxyz = xyz.data();
+  const std::uint8_t* prgb = rgb.data();
+  const std::uint32_t* plabels = labels.data();
+  scenecut::WriteError error;
+  {
+    py::gil_scoped_release release;
+    error = scenecut::write_xyzrgbl_pcd(path, pxyz, prgb, plabels, size.height, size.width, compressed, viewpoint_origin,
+                                        viewpoint_orientation);
+  }
+  // OSError(errno, strerror) as Python's own file errors, else PCL's message.
+  if (error.error_number) {
+    PyErr_SetObject(PyExc_OSError, py::make_tuple(error.error_number, std::strerror(error.error_number)).ptr());
+    throw py::error_already_set();
+  }
+  if (!error.message.empty()) {
+    PyErr_SetString(PyExc_OSError, error.message.c_str());
+    throw py::error_already_set();
+  }
+}
+
+template <typename T>
+py::array_t<T> to_array(const std::vector<T>& values) {
+  py::array_t<T> out(static_cast<py::ssize_t>(values.size()));
+  std::copy(values.begin(), values.end(), out.mutable_data());
+  return out;
+}
+
+void check_grid(std::int64_t height, std::int64_t width) {
+  if (height < 1 || width < 1 || height * width > kMaxPixels)
+    throw py::value_error("the grid needs 1 <= height, width and height * width <= 2**28, got " + std::to_string(height) +
+                          " x " + std::to_string(width));
+}
+
+void put_rag(py::dict& result, const scenecut::RegionAdjacency& rag) {
+  result["vertex_map"] = to_array(rag.vertex_map);
+  result["edge_map"] = to_array(rag.edge_map);
+  result["rag_sources"] = to_array(rag.rag_sources);
+  result["rag_targets"] = to_array(rag.rag_targets);
+  result["rag_vertices"] = rag.rag_vertices;
+}
+
+py::dict mean_pb_hierarchy(const py::object& weights_obj, const py::object& orientations_obj, std::int64_t height,
+                           std::int64_t width) {
+  check_grid(height, width);
+  const py::ssize_t n_edges = static_cast<py::ssize_t>(height * (width - 1) + (height - 1) * width);
+  const std::string shape = "(" + std::to_string(n_edges) + ",)";
+  auto weights = require<double>(weights_obj, "edge_weights", {n_edges}, shape.c_str());
+  auto orientations = require<double>(orientations_obj, "edge_orientations", {n_edges}, shape.c_str());
+  const double* pw = weights.data();
+  const double* po = orientations.data();
+  scenecut::MeanPbHierarchy h;
+  {
+    py::gil_scoped_release release;
+    h = scenecut::mean_pb_hierarchy(static_cast<int>(height), static_cast<int>(width), pw, po);
+  }
+  py::dict result;
+  result["parents"] = to_array(h.parents);
+  result["altitudes"] = to_array(h.altitudes);
+  put_rag(result, h.rag);
+  return result;
+}
+
 } // namespace
 
 PYBIND11_MODULE(_native, m) {
@@ -432,6 +559,22 @@ PYBIND11_MODULE(_native, m) {
         "example_lccp_segmentation except use_single_camera_transform (voxels in x/z, y/z, log z; PCL's default\n"
         "for organized clouds, the example's -tvoxel). Returns (segments int32 (H, W), supervoxels int32 (H, W)): 0 where the point\n"
         "is invalid or in no supervoxel, else 1..K in row-major order of each label's first pixel.");
+  m.def("read_pcd", &read_pcd, py::arg("path"),
+        "Read a PCD file with PCL's PCDReader (ascii, binary, binary_compressed; any fields). Returns a dict:\n"
+        "width, height, point_step, row_step, is_bigendian, is_dense, fields [(name, offset, numpy type code, count)],\n"
+        "data (uint8 array of height*width*point_step bytes), origin (x, y, z, 0) and orientation (w, x, y, z), the\n"
+        "VIEWPOINT. ValueError when PCL cannot read the file.");
+  m.def("write_pcd_xyzrgbl", &write_pcd_xyzrgbl, py::arg("path"), py::arg("xyz"), py::arg("rgb"), py::arg("labels"),
+        py::arg("compressed") = true, py::arg("origin") = std::array<double, 3>{0, 0, 0},
+        py::arg("orientation") = std::array<double, 4>{1, 0, 0, 0},
+        "Write an organized pcl::PointXYZRGBL cloud with PCL's PCDWriter (binary_compressed, or binary): xyz float32\n"
+        "(H, W, 3), non-finite points written as NaN; rgb uint8 (H, W, 3); labels uint32 (H, W); origin (x, y, z) and\n"
+        "orientation (unit quaternion w, x, y, z): the VIEWPOINT, the sensor's pose in the cloud's frame. OSError on failure.");
+  m.def("mean_pb_hierarchy", &mean_pb_hierarchy, py::arg("edge_weights"), py::arg("edge_orientations"),
+        py::arg("height"), py::arg("width"),
+        "higra's mean_pb_hierarchy (C++, from higra's headers) on the 4-adjacency graph of an H x W grid, with the\n"
+        "GIL released: float64 edge weights and orientations in higra's edge order. Returns a dict: parents,\n"
+        "altitudes (the tree), vertex_map, edge_map, rag_sources, rag_targets, rag_vertices (the region adjacency graph).");
   m.def("_euclidean_comparator_set_keeps_labels", &scenecut::euclidean_comparator_set_keeps_labels,
         py::call_guard<py::gil_scoped_release>(),
         "True if PCL's EuclideanClusterComparator keeps (rather than excludes) the labels of its 'exclude' set.");

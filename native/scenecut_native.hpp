@@ -9,8 +9,10 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
+#include <pcl/PCLPointCloud2.h>
 #include <pcl/point_cloud.h>
 #include <pcl/PointIndices.h>
 #include <pcl/point_types.h>
@@ -141,5 +143,28 @@ std::size_t finite_points(const RGBCloud& cloud, bool camera_transform, float bo
 // invalid or in no supervoxel, else 1..K in row-major order of the first pixel.
 void lccp_segmentation(const RGBCloud::ConstPtr& cloud, const LCCPParams& params, std::int32_t* segments_out,
                        std::int32_t* supervoxels_out);
+
+// ---- 6. PCD files (pcd_io.cpp) -------------------------------------------------------------------
+struct PCDFile {
+  pcl::PCLPointCloud2 cloud;  // fields, width, height, point_step and the packed points
+  float origin[4];            // VIEWPOINT translation (x, y, z, 0)
+  float orientation[4];       // VIEWPOINT rotation, quaternion (w, x, y, z)
+};
+
+// Reads any PCD file PCL reads (ascii, binary, binary_compressed; any fields). Throws
+// std::invalid_argument naming the file when PCL cannot read it.
+PCDFile read_pcd(const std::string& path);
+
+// Writes an organized PointXYZRGBL cloud (xyz H×W×3, non-finite points written as NaN; rgb H×W×3;
+// labels H×W) with PCL's PCDWriter, binary_compressed or binary; origin (x, y, z) and orientation
+// (quaternion w, x, y, z) are the VIEWPOINT, the sensor's pose in the cloud's frame. Returns
+// {0, ""} on success, else errno (0 if none) and PCL's message.
+struct WriteError {
+  int error_number;
+  std::string message;
+};
+WriteError write_xyzrgbl_pcd(const std::string& path, const float* xyz, const std::uint8_t* rgb, const std::uint32_t* labels,
+                             int height, int width, bool compressed, const float origin[3],
+                             const float orientation[4]);
 
 } // namespace scenecut

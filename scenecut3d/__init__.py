@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # what type checkers and IDEs see; at run time __getattr__ imports these on first use
     from .config import SceneCutConfig
     from .frame import DepthScaleWarning, Frame, Intrinsics, as_frame
+    from .fusion import InstanceMap, fuse
     from .pipeline import SceneCut, segment_pointcloud
     from .segmentation import Segment, Segmentation
 
@@ -24,7 +25,7 @@ try:
 except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 __all__ = ["segment_pointcloud", "SceneCut", "SceneCutConfig", "Segmentation", "Segment", "Frame", "Intrinsics", "as_frame",
-           "DepthScaleWarning"]
+           "DepthScaleWarning", "fuse", "InstanceMap"]
 
 # public name -> the submodule that defines it
 _LAZY = {
@@ -32,6 +33,7 @@ _LAZY = {
     "DepthScaleWarning": "frame", "Frame": "frame", "Intrinsics": "frame", "as_frame": "frame",
     "SceneCut": "pipeline", "segment_pointcloud": "pipeline",
     "Segment": "segmentation", "Segmentation": "segmentation",
+    "fuse": "fusion", "InstanceMap": "fusion",
 }
 
 

@@ -90,3 +90,34 @@ def float_image(value, name: str, channels: int | None = 3, shape: tuple[int, in
         raise TypeError(f"{name} must be a floating-point array, got dtype {array.dtype}")
     image_shape(array, name, channels, shape)
     return np.ascontiguousarray(array, dtype=np.float32)
+
+
+#: Largest deviation of a pose's rotation from orthonormal, and of its last row from (0, 0, 0, 1).
+RIGID_TOLERANCE = 1e-4
+
+
+def rigid_pose(value, name: str = "pose") -> np.ndarray:
+    """``value`` as a (4, 4) float64 rigid transform, its rotation snapped to the nearest exact one.
+
+    Poses read from text (a ``trajectory.log``'s few digits) are orthonormal to about 1e-6 only;
+    anything further than :data:`RIGID_TOLERANCE` from a rotation and translation is refused.
+    """
+    try:
+        matrix = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a 4×4 matrix of numbers, got {type(value).__name__}") from None
+    if matrix.shape != (4, 4):
+        raise ValueError(f"{name} must be a 4×4 matrix, got shape {matrix.shape}")
+    if not np.isfinite(matrix).all():
+        raise ValueError(f"{name} has NaN or infinite entries")
+    if not np.allclose(matrix[3], [0.0, 0.0, 0.0, 1.0], atol=RIGID_TOLERANCE):
+        raise ValueError(f"{name} is not a rigid transform: its last row is {matrix[3].tolist()}, not [0, 0, 0, 1]")
+    rotation = matrix[:3, :3]
+    error = np.abs(rotation.T @ rotation - np.eye(3)).max()
+    if error > RIGID_TOLERANCE or np.linalg.det(rotation) <= 0:
+        raise ValueError(f"{name} is not a rigid transform: its rotation part is not orthonormal with determinant +1 "
+                         f"(|RᵀR - I| = {error:.2g}, det {np.linalg.det(rotation):.3g}); scaled, sheared or mirrored "
+                         "poses are refused (is it world-to-camera, or a projection matrix?)")
+    u, _, vt = np.linalg.svd(rotation)
+    matrix[:3, :3], matrix[3] = u @ vt, [0.0, 0.0, 0.0, 1.0]
+    return matrix

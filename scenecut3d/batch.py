@@ -15,14 +15,16 @@ Engines
 ``local`` (the default)
     In this process, or in a pool of spawned worker processes: by default one per available CPU
     core, but no more than one per 16 frames to segment (a process takes about as long to start as
-    ten frames take to segment), so small batches run in this process.
+    ten frames take to segment), so small batches run in this process, where consecutive frames
+    overlap on the cores as in :meth:`SceneCut.stream`.
 ``dask``
     Tasks on a ``dask.distributed`` cluster: a given ``client``, a ``scheduler`` address, or a
     ``LocalCluster`` started for the run. Needs the optional extra: ``pip install 'scenecut3d[dask]'``.
 
 Either way a task carries one :class:`~scenecut3d.datasets.sequences.FrameRef` (file paths and
-the camera) and returns one small :class:`FrameResult`: workers read the images and write the
-outputs themselves, by path, so the paths must be valid on every worker (a shared filesystem).
+the camera; of a ROS bag, the bag's path, topics and message times) and returns one small
+:class:`FrameResult`: workers read the images (the bag's two messages) and write the outputs
+themselves, by path, so the paths must be valid on every worker (a shared filesystem).
 Each worker process builds the pipeline, and loads any boundary model, once per configuration.
 
 :func:`segment_frame` is the unit of work: a plain function of picklable arguments, usable by
@@ -113,6 +115,8 @@ class BatchSummary:
         Where the frames ran: ``"local, 4 processes"``, ``"dask tcp://10.0.0.5:8786, 32 workers"``.
     interrupted : {None, "SIGTERM", "SIGINT"}
         The signal that stopped the batch early; ``results`` then holds only the frames that finished.
+    pairing : dict or None
+        For a ROS bag, how its messages were paired into frames (:attr:`~scenecut3d.datasets.rosbag.BagSequence.pairing`).
     """
 
     dataset: str
@@ -121,6 +125,7 @@ class BatchSummary:
     elapsed: float = 0.0
     engine: str = "local"
     interrupted: str | None = None
+    pairing: dict | None = None
 
     def _with(self, status: str) -> list:
         return [r for r in self.results if r.status == status]
@@ -150,13 +155,18 @@ class BatchSummary:
         return {"dataset": self.dataset, "output": os.fspath(self.output), "engine": self.engine,
                 "frames": len(self.results), "done": len(self.done), "skipped": len(self.skipped),
                 "failed": len(self.failed), "elapsed_s": self.elapsed, "frames_per_second": self.frames_per_second,
-                "interrupted": self.interrupted, "results": [r.to_dict() for r in self.results]}
+                "interrupted": self.interrupted, **({} if self.pairing is None else {"pairing": self.pairing}),
+                "results": [r.to_dict() for r in self.results]}
 
     def report(self) -> str:
         """A few lines for people: counts, speed, engine, and every failed frame with its message."""
         lines = [("" if self.interrupted is None else f"interrupted by {self.interrupted}: ")
                  + f"{len(self.results)} frames: {len(self.done)} segmented, {len(self.skipped)} already done, "
                  f"{len(self.failed)} failed in {self.elapsed:.1f} s ({self.frames_per_second:.2f} frames/s; {self.engine})"]
+        if self.pairing is not None:
+            from .datasets.rosbag import pairing_report
+
+            lines.append(pairing_report(self.pairing))
         lines += [f"failed {r.id}: {r.message}" for r in self.failed]
         return "\n".join(lines)
 
@@ -220,8 +230,8 @@ def _message(error: Exception) -> str:
     return f"{type(error).__name__}: {error}"
 
 
-def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool = False,
-                  overwrite: bool = False, strict: bool = False) -> FrameResult:
+def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool = False, pcd: bool = False,
+                  overwrite: bool = False, strict: bool = False, world_frame: bool = False) -> FrameResult:
     """Segment one frame into ``out/<frame name>/``, never raising for a bad frame.
 
     Temporary files that a process killed while writing this frame left in its folder are removed
@@ -235,13 +245,18 @@ def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool =
     out : path-like
         The batch's output folder (must exist).
     config : SceneCutConfig, optional
-    ply, glb : bool
-        Also write per-segment PLYs / ``scene.glb`` (see :func:`scenecut3d.export.write_outputs`).
+    ply, glb, pcd : bool
+        Also write per-segment PLYs / ``scene.glb`` / the labelled ``scene.pcd`` (see
+        :func:`scenecut3d.export.write_outputs`).
     overwrite : bool
         Segment even if ``segments.json`` exists.
     strict : bool
         Fail a frame whose depth is implausible (see :meth:`scenecut3d.Frame.from_arrays`) instead
         of warning (:class:`scenecut3d.DepthScaleWarning`).
+    world_frame : bool
+        Write the geometry in the world frame of the frame's ``pose`` (see
+        :func:`scenecut3d.export.write_outputs`); a frame without a pose fails. A frame with a
+        pose has it in ``segments.json`` under ``"pose"`` either way.
 
     Returns
     -------
@@ -255,12 +270,27 @@ def segment_frame(frame_ref, out, config=None, *, ply: bool = False, glb: bool =
     if not overwrite and is_finished(folder):
         return FrameResult(frame_ref.name, "skipped")
     try:
+        posed = _pose_options(frame_ref, world_frame)
         remove_temporary_files(folder)
         seg = _pipeline(config)(frame_ref.frame(strict=strict))
-        write_outputs(seg, folder, ply=ply, glb=glb)
+        write_outputs(seg, folder, ply=ply, glb=glb, pcd=pcd, **posed)
     except Exception as e:  # noqa: BLE001 - a failing frame must not stop the batch
         return _failed(frame_ref.name, folder, _message(e), start)
     return FrameResult(frame_ref.name, "done", None, time.perf_counter() - start, len(seg.planes), len(seg.objects))
+
+
+def _pose_options(frame_ref, world_frame: bool) -> dict:
+    """:func:`~scenecut3d.export.write_outputs`'s ``pose`` and ``world_frame`` for a frame: its pose
+    (with a bag frame's ROS frame ids) when it has one; ``ValueError`` when ``world_frame`` needs one it lacks."""
+    from .export import pose_to_dict
+
+    if frame_ref.pose is None:
+        if world_frame:
+            raise ValueError(f"frame {frame_ref.name} has no camera pose, which world-frame outputs need")
+        return {}
+    frames = {"world_frame_id": getattr(frame_ref, "world_frame_id", None),
+              "camera_frame_id": getattr(frame_ref, "camera_frame_id", None)}
+    return {"pose": pose_to_dict(frame_ref.pose, **{k: v for k, v in frames.items() if v}), "world_frame": world_frame}
 
 
 def _failed(name: str, folder: Path, message: str, start: float) -> FrameResult:
@@ -280,8 +310,9 @@ def _import_distributed():
 def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intrinsics=None, camera: str | None = None,
                     depth_scale: float | None = None, workers: int | None = None, engine: str | None = None,
                     scheduler: str | None = None, client=None, progress: bool | None = None, ply: bool = False,
-                    glb: bool = False, overwrite: bool = False, max_frames: int | None = None,
-                    on_result=None, strict: bool = False) -> BatchSummary:
+                    glb: bool = False, pcd: bool = False, overwrite: bool = False, max_frames: int | None = None,
+                    on_result=None, strict: bool = False, world_frame: bool = False,
+                    **dataset_options) -> BatchSummary:
     """Segment every frame of a dataset into ``out/<frame name>/``, locally or on a Dask cluster.
 
     Parameters
@@ -311,13 +342,19 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     progress : bool, optional
         Show a tqdm progress bar (frames/s), advanced as frames complete, on stderr; by default
         only when stderr is a terminal.
-    ply, glb, overwrite, strict
-        As :func:`segment_frame`; without ``overwrite``, finished frames are skipped.
+    ply, glb, pcd, overwrite, strict, world_frame
+        As :func:`segment_frame`; without ``overwrite``, finished frames are skipped (also those
+        written without ``world_frame``). ``world_frame`` needs a dataset with poses (TUM
+        ``groundtruth.txt``, ``trajectory.log``, a bag's tf or pose topic).
     max_frames : int, optional
         Only the first ``max_frames`` frames.
     on_result : callable, optional
         Called in this process with each :class:`FrameResult` as it completes (skipped frames
         first, then in completion order).
+    **dataset_options
+        Further arguments of the dataset's reader: a ROS bag's ``color_topic``, ``depth_topic``,
+        ``camera_info_topic``, ``pose_topic``, ``max_time_difference``
+        (:func:`~scenecut3d.datasets.rosbag.read_bag`).
 
     Returns
     -------
@@ -351,9 +388,13 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     """
     from tqdm import tqdm
 
+    from .datasets.rosbag import BAG_OPTIONS
     from .datasets.sequences import Sequence, open_dataset
     from .export import is_finished, remove_temporary_files, write_json
 
+    for name in dataset_options:
+        if name not in BAG_OPTIONS:
+            raise TypeError(f"segment_dataset() got an unexpected keyword argument {name!r}")
     for name, value in (("workers", workers), ("max_frames", max_frames)):
         if value is not None:
             positive_integer(value, name)
@@ -370,13 +411,18 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
     if engine == "dask":
         _import_distributed()
     if isinstance(dataset, Sequence):
-        if any(v is not None for v in (kind, intrinsics, camera, depth_scale)):
-            raise ValueError("kind, intrinsics, camera and depth_scale apply to a dataset folder, not to a Sequence")
+        if any(v is not None for v in (kind, intrinsics, camera, depth_scale)) or dataset_options:
+            raise ValueError("kind, intrinsics, camera, depth_scale and the reader's options apply to a dataset "
+                             "folder or bag, not to a Sequence")
     else:
-        dataset = open_dataset(dataset, kind, intrinsics=intrinsics, camera=camera, depth_scale=depth_scale)
+        dataset = open_dataset(dataset, kind, intrinsics=intrinsics, camera=camera, depth_scale=depth_scale,
+                               **dataset_options)
     frames = list(dataset.frames[:max_frames])
     if not frames:
         raise ValueError(f"dataset {os.fspath(dataset.root)!r} has no frames")
+    if world_frame and all(f.pose is None for f in frames):
+        raise ValueError(f"dataset {os.fspath(dataset.root)!r} has no camera poses, which world-frame outputs need "
+                         "(a TUM groundtruth.txt, a trajectory.log, a bag's /tf or --pose-topic)")
     ids = [f.name for f in frames]
     if len(set(ids)) != len(ids):
         raise ValueError(f"dataset {os.fspath(dataset.root)!r} has duplicate frame names")
@@ -403,8 +449,8 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
                 skipped = [FrameResult(name, "skipped") for name in ids if name not in names_todo]
                 # The frames still to do are segmented even if a file appears meanwhile: a repeated attempt
                 # (after a worker died) then counts as done, not skipped.
-                task = functools.partial(segment_frame, out=out, config=config, ply=ply, glb=glb, overwrite=True,
-                                         strict=strict)
+                task = functools.partial(segment_frame, out=out, config=config, ply=ply, glb=glb, pcd=pcd, overwrite=True,
+                                         strict=strict, world_frame=world_frame)
                 with tqdm(total=len(frames), initial=len(skipped), unit="frame", desc="segmenting",
                           disable=not progress, file=sys.stderr, dynamic_ncols=True) as bar:
                     def record(result):
@@ -432,7 +478,7 @@ def segment_dataset(dataset, out, *, config=None, kind: str | None = None, intri
             interrupted = e
         signal_name = None if interrupted is None else "SIGTERM" if isinstance(interrupted, Terminated) else "SIGINT"
         summary = BatchSummary(os.fspath(dataset.root), out, [results[i] for i in ids if i in results],
-                               time.perf_counter() - start, description, signal_name)
+                               time.perf_counter() - start, description, signal_name, getattr(dataset, "pairing", None))
         try:
             write_json(out / SUMMARY_FILE, summary.to_dict())
         except OSError as e:
@@ -451,12 +497,54 @@ def _local_processes(n_todo: int, workers: int | None) -> int:
 
 
 def _run_local(todo: list, task, config, n: int, record) -> None:
-    """Run ``task`` over ``todo`` here (``n`` 1) or in a pool of ``n`` processes."""
+    """Run ``task`` over ``todo`` here (``n`` 1, consecutive frames overlapping) or in a pool of ``n`` processes."""
     if n == 1:
-        for ref in todo:
-            record(task(ref))
+        _run_stream(todo, task, record)
     elif todo:
         _run_pool(todo, task, config, n, record)
+
+
+def _run_stream(todo: list, task, record) -> None:
+    """What ``task`` does to every frame of ``todo``, in this process, frames overlapping as in
+    :meth:`SceneCut.stream`: read here, segmented on the stream's threads, written here. A frame
+    that fails to read, segment or write is failed alone."""
+    from ._stream import check_stream_arguments, segment_stream
+    from .export import remove_temporary_files, write_outputs
+
+    options = task.keywords
+    out, cut = Path(options["out"]), _pipeline(options["config"])
+    posed = {}  # frame name -> write_outputs' pose options
+
+    def frames():
+        for ref in todo:
+            start = time.perf_counter()
+            try:
+                posed[ref.name] = _pose_options(ref, options["world_frame"])
+                remove_temporary_files(out / ref.name)
+                frame = ref.frame(strict=options["strict"])
+            except Exception as e:  # noqa: BLE001 - a failing frame must not stop the batch
+                record(_failed(ref.name, out / ref.name, _message(e), start))
+                continue
+            yield ref, start, frame
+
+    def segment(item):
+        ref, start, frame = item
+        try:
+            return ref, start, cut(frame), None
+        except Exception as e:  # noqa: BLE001
+            return ref, start, None, e
+
+    for ref, start, seg, error in segment_stream(segment, frames(), *check_stream_arguments(None, None)):
+        if error is None:
+            try:
+                write_outputs(seg, out / ref.name, ply=options["ply"], glb=options["glb"], pcd=options["pcd"],
+                              **posed.pop(ref.name))
+            except Exception as e:  # noqa: BLE001
+                error = e
+        if error is None:
+            record(FrameResult(ref.name, "done", None, time.perf_counter() - start, len(seg.planes), len(seg.objects)))
+        else:
+            record(_failed(ref.name, out / ref.name, _message(error), start))
 
 
 def _run_pool(todo: list, task, config, n: int, record) -> None:

@@ -1,4 +1,4 @@
-"""Command line: ``scenecut3d demo | segment | batch``.
+"""Command line: ``scenecut3d demo | segment | batch | fuse``.
 
 Exit codes: 0 success, 2 bad arguments or unreadable/invalid input (for ``batch``: an unreadable
 dataset; a missing boundary model file), 3 ``batch`` finished but some frames failed, 1 any other
@@ -34,7 +34,7 @@ def _print_summary(seg, out_paths: dict) -> None:
     for s in seg.planes[:8]:
         a, b, c, d = s.plane
         print(f"  plane {s.id:3d}: {s.pixel_count:7d} px, {s.area:6.2f} m², {a:+.3f}x {b:+.3f}y {c:+.3f}z {d:+.3f} = 0")
-    files = ("labels", "overlay", "summary", "glb")
+    files = ("labels", "overlay", "summary", "glb", "pcd")
     for name, path in out_paths.items():
         if name in files:
             print(f"wrote {name}: {path}")
@@ -43,17 +43,28 @@ def _print_summary(seg, out_paths: dict) -> None:
         print(f"wrote {n_ply} segment PLY files into {out_paths['summary'].parent}")
 
 
+#: The granularity options and the SceneCutConfig field each sets.
+_GRANULARITY = {"min_segment_pixels": "--min-segment-pixels", "min_plane_area": "--min-plane-area",
+                "min_plane_share": "--min-plane-share"}
+
+
 def _config(args):
-    """The SceneCutConfig of ``--boundary-model``, or None without it.
+    """The SceneCutConfig of ``--boundary-model`` and the granularity options, or None without any.
 
     A model path is made absolute here, as the dataset's paths are, for workers that run elsewhere.
     """
     from .config import SceneCutConfig
 
+    changes = {name: getattr(args, name) for name in _GRANULARITY if getattr(args, name, None) is not None}
     model = args.boundary_model
-    if model is None:
+    if model is not None:
+        changes["boundary_model"] = model if model == "geometric" else str(Path(model).absolute())
+    if not changes:
         return None
-    return SceneCutConfig(boundary_model=model if model == "geometric" else str(Path(model).absolute()))
+    try:
+        return SceneCutConfig(**changes)
+    except (TypeError, ValueError) as e:
+        raise ValueError(str(e).replace("SceneCutConfig.", "--").replace("_", "-")) from None
 
 
 def _demo(args) -> int:
@@ -93,12 +104,42 @@ def _segment(args) -> int:
     from .frame import Frame
 
     config = _config(args)
-    intrinsics, depth_scale = frame_camera(args.intrinsics, args.camera, args.depth_scale)
-    with _warnings_to_stderr("segment"):
-        frame = Frame.from_files(args.color, args.depth, intrinsics, depth_scale, strict=args.strict)
-        seg = segment_pointcloud(frame, config=config)
-    _print_summary(seg, write_outputs(seg, args.output, ply=args.ply, glb=args.glb))
+    if args.cloud is not None:
+        if args.color is not None or args.depth is not None:
+            args.usage_error("give --cloud or --color and --depth, not both")
+        # a cloud's camera is fitted to its points unless one is given; its depth scale is 1 (metres) by default
+        intrinsics = None if args.intrinsics is None and args.camera is None else \
+            frame_camera(args.intrinsics, args.camera)[0]
+    else:
+        if args.color is None or args.depth is None:
+            args.usage_error("give --color and --depth (a colour and a depth image), or --cloud (an organized .pcd)")
+        if args.intrinsics is None and args.camera is None:
+            args.usage_error("--color and --depth need the camera: --intrinsics K.json or --camera NAME")
+        intrinsics, depth_scale = frame_camera(args.intrinsics, args.camera, args.depth_scale)
+    with _rerun_recording(args.rerun) as recorder:
+        with _warnings_to_stderr("segment"):
+            if args.cloud is not None:
+                frame = Frame.from_pcd(args.cloud, intrinsics, args.depth_scale, strict=args.strict)
+            else:
+                frame = Frame.from_files(args.color, args.depth, intrinsics, depth_scale, strict=args.strict)
+            seg = segment_pointcloud(frame, config=config)
+        _print_summary(seg, write_outputs(seg, args.output, ply=args.ply, glb=args.glb, pcd=args.pcd))
+        if recorder is not None:
+            recorder.log(0, seg)
     return EXIT_OK
+
+
+@contextlib.contextmanager
+def _rerun_recording(path):
+    """The :class:`~scenecut3d.recording.Recorder` of ``--rerun PATH`` (None without it), written when the block succeeds."""
+    if path is None:
+        yield None
+        return
+    from .recording import Recorder
+
+    with Recorder(path) as recorder:  # first: without rerun-sdk, nothing is segmented
+        yield recorder
+    print(f"wrote rerun recording: {path}")
 
 
 def _batch(args) -> int:
@@ -108,20 +149,89 @@ def _batch(args) -> int:
 
     config = _config(args)
 
+    record = None  # with --rerun: records each finished frame
+
     def report(result):
         if result.status == "failed":
             tqdm.write(f"scenecut3d batch: frame {result.id} failed: {result.message}", file=sys.stderr)
+        if record is not None:
+            record(result)
 
-    with _warnings_to_stderr("batch"):
-        summary = segment_dataset(args.dataset, args.output, config=config,
-                                  kind=None if args.kind == "auto" else args.kind, intrinsics=args.intrinsics,
-                                  camera=args.camera, depth_scale=args.depth_scale, workers=args.workers,
+    dataset, reader = args.dataset, dict(kind=None if args.kind == "auto" else args.kind, intrinsics=args.intrinsics,
+                                         camera=args.camera, depth_scale=args.depth_scale, **_bag_options(args))
+    with _rerun_recording(args.rerun) as recorder, _warnings_to_stderr("batch"):
+        if recorder is not None:  # recorded here, from each finished frame's files and its reference
+            from .datasets.sequences import open_dataset
+            from .recording import batch_result_logger
+
+            dataset, reader = open_dataset(dataset, **reader), {}
+            record = batch_result_logger(recorder, dataset, args.output)
+        summary = segment_dataset(dataset, args.output, config=config, **reader, workers=args.workers,
                                   engine=args.engine, scheduler=args.scheduler, progress=True if args.progress else None,
-                                  ply=args.ply, glb=args.glb, overwrite=args.overwrite, max_frames=args.max_frames,
-                                  on_result=report, strict=args.strict)
+                                  ply=args.ply, glb=args.glb, pcd=args.pcd, overwrite=args.overwrite, max_frames=args.max_frames,
+                                  on_result=report, strict=args.strict, world_frame=args.world_frame)
     print(summary.report())
     print(f"wrote {args.output / SUMMARY_FILE}")
     return EXIT_OK if summary.ok else EXIT_FRAMES_FAILED
+
+
+def _bag_options(args) -> dict:
+    """The ROS bag options given on the command line (read_bag's keyword arguments)."""
+    options = {"color_topic": args.color_topic, "depth_topic": args.depth_topic,
+               "camera_info_topic": args.camera_info_topic, "pose_topic": args.pose_topic,
+               "max_time_difference": args.max_time_difference}
+    return {k: v for k, v in options.items() if v is not None}
+
+
+def _add_bag_options(parser) -> None:
+    bag = parser.add_argument_group("ROS bags (pip install 'scenecut3d[ros]')")
+    bag.add_argument("--color-topic", metavar="TOPIC",
+                     help="sensor_msgs/Image or CompressedImage colour topic (default: the bag's only one)")
+    bag.add_argument("--depth-topic", metavar="TOPIC",
+                     help="depth topic registered to colour, 16UC1 mm, 32FC1 m or compressedDepth PNG "
+                          "(default: the bag's only one)")
+    bag.add_argument("--camera-info-topic", metavar="TOPIC",
+                     help="sensor_msgs/CameraInfo of the colour camera (default: camera_info beside the colour topic)")
+    bag.add_argument("--pose-topic", metavar="TOPIC",
+                     help="geometry_msgs/PoseStamped of the colour camera (default: /tf and /tf_static, if any)")
+    bag.add_argument("--max-time-difference", type=float, metavar="SECONDS",
+                     help="largest stamp difference of a paired colour and depth message (default: 0.02)")
+
+
+def _fuse(args) -> int:
+    from tqdm import tqdm
+
+    from .datasets import open_dataset
+    from .fusion import FusionConfig, InstanceMap
+
+    if args.stride < 1 or (args.max_frames is not None and args.max_frames < 1):
+        raise ValueError("--stride and --max-frames must be positive integers")
+    config = FusionConfig(voxel_size=args.voxel, sdf_trunc=4 * args.voxel if args.sdf_trunc is None else args.sdf_trunc,
+                          depth_max=args.depth_max)
+    sequence = open_dataset(args.dataset, None if args.kind == "auto" else args.kind, intrinsics=args.intrinsics,
+                            camera=args.camera, depth_scale=args.depth_scale)
+    refs = sequence.frames
+    unposed = [ref for ref in refs if ref.pose is None]
+    if unposed and not args.skip_unposed:
+        raise ValueError(f"{len(unposed)} of {len(refs)} frames of {args.dataset} have no pose (first: {unposed[0].id}); "
+                         "fusing needs a TUM groundtruth.txt or an ICL-NUIM/Open3D trajectory.log "
+                         "(--skip-unposed leaves such frames out)")
+    refs = [ref for ref in refs if ref.pose is not None][::args.stride][:args.max_frames]
+    if not refs:
+        raise ValueError(f"no frame of {args.dataset} has a pose")
+    fused = InstanceMap(config, segmentation_config=_config(args))
+    with _warnings_to_stderr("fuse"):
+        for ref in tqdm(refs, desc="fuse", unit="frame", disable=None if not args.progress else False,
+                        file=sys.stderr):
+            fused.integrate(ref.frame(strict=args.strict), ref.pose, name=ref.name)
+    paths = fused.export(args.output)
+    planes = sum(i.kind == "plane" for i in fused.instances)
+    print(f"{len(refs)} frames fused: {len(fused.instances)} instances ({planes} planes, "
+          f"{len(fused.instances) - planes} objects)")
+    for name in ("mesh", "glb", "instances"):
+        print(f"wrote {name}: {paths[name]}")
+    print(f"wrote {len(refs)} label images into {args.output / 'labels'}")
+    return EXIT_OK
 
 
 def _add_camera(parser, required: bool) -> None:
@@ -141,6 +251,22 @@ def _add_depth_checks(parser, default: str) -> None:
                              "under 5%% valid pixels) instead of warning")
 
 
+def _add_granularity(parser) -> None:
+    from .config import SceneCutConfig
+
+    default = SceneCutConfig()
+    group = parser.add_argument_group("granularity")
+    group.add_argument("--min-segment-pixels", type=int, metavar="N",
+                       help=f"no segment with fewer depth pixels than this, given at 640x480 and scaled with the "
+                            f"image; 0 keeps every region (default: {default.min_segment_pixels})")
+    group.add_argument("--min-plane-area", type=float, metavar="M2",
+                       help=f"smallest plane in m², unless it covers --min-plane-share of the view "
+                            f"(default: {default.min_plane_area})")
+    group.add_argument("--min-plane-share", type=float, metavar="SHARE",
+                       help=f"a surface covering this share of the valid pixels is a plane whatever its area "
+                            f"(default: {default.min_plane_share})")
+
+
 def _add_boundary_model(parser) -> None:
     parser.add_argument("--boundary-model", metavar="PATH",
                         help="ONNX boundary model to use instead of the shipped learned one "
@@ -150,6 +276,14 @@ def _add_boundary_model(parser) -> None:
 def _add_formats(parser) -> None:
     parser.add_argument("--ply", action="store_true", help="also write one PLY per segment (mesh, or points)")
     parser.add_argument("--glb", action="store_true", help="also write scene.glb, one named node per segment")
+    parser.add_argument("--pcd", action="store_true",
+                        help="also write scene.pcd, the organized labelled cloud (PCL PointXYZRGBL, label = segment id)")
+
+
+def _add_rerun(parser) -> None:
+    parser.add_argument("--rerun", type=Path, metavar="OUT.rrd",
+                        help="also write a Rerun recording (open it with: rerun OUT.rrd): images, labels, segment "
+                             "point clouds, plane outlines, the camera and its poses (pip install 'scenecut3d[viz]')")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -162,30 +296,38 @@ def build_parser() -> argparse.ArgumentParser:
                                            "segments.json, scene.glb and one PLY per segment.", epilog=_EXIT_CODES)
     demo.add_argument("-o", "--output", type=Path, default=Path("scenecut3d_demo"), help="output folder (default: %(default)s)")
     _add_boundary_model(demo)
+    _add_granularity(demo)
     demo.set_defaults(run=_demo)
 
-    segment = commands.add_parser("segment", help="segment one colour + depth image pair",
-                                  description="Segment one colour + depth image pair into labels.png, overlay.png "
-                                              "and segments.json (and optionally PLYs and scene.glb).", epilog=_EXIT_CODES)
-    segment.add_argument("--color", required=True, type=Path, help="8-bit colour image")
-    segment.add_argument("--depth", required=True, type=Path, help="16-bit depth PNG")
-    _add_camera(segment, required=True)
-    _add_depth_checks(segment, "the intrinsics file's depth_scale, else the camera's, else 1000")
+    segment = commands.add_parser("segment", help="segment one colour + depth image pair or organized point cloud",
+                                  description="Segment one colour + depth image pair, or one organized PCD cloud, into "
+                                              "labels.png, overlay.png and segments.json (and optionally PLYs, "
+                                              "scene.glb and scene.pcd).", epilog=_EXIT_CODES)
+    segment.add_argument("--color", type=Path, help="8-bit colour image (with --depth)")
+    segment.add_argument("--depth", type=Path, help="16-bit depth PNG (with --color)")
+    segment.add_argument("--cloud", type=Path, metavar="CLOUD.pcd",
+                         help="an organized PCD cloud (PointXYZRGB/RGBA, height > 1) instead of --color and --depth; "
+                              "its camera is fitted to its points unless --intrinsics or --camera is given")
+    _add_camera(segment, required=False)
+    _add_depth_checks(segment, "the intrinsics file's depth_scale, else the camera's, else 1000; a cloud's: 1 (metres)")
     segment.add_argument("-o", "--output", type=Path, required=True, help="output folder")
     _add_formats(segment)
     _add_boundary_model(segment)
-    segment.set_defaults(run=_segment)
+    _add_granularity(segment)
+    _add_rerun(segment)
+    segment.set_defaults(run=_segment, usage_error=segment.error)  # argparse's exit 2 for combinations it cannot check
 
     batch = commands.add_parser(
         "batch", help="segment every frame of a dataset folder (resumable)",
         description="Segment every frame of a folder of frames (*_color.png/*_depth.png pairs or rgb/ + depth/), "
-                    "a TUM RGB-D sequence (rgb.txt, depth.txt) or an ICL-NUIM folder (rgb/, depth/, trajectory.log) "
+                    "a TUM RGB-D sequence (rgb.txt, depth.txt), an ICL-NUIM folder (rgb/, depth/, trajectory.log) "
+                    "or a ROS bag (colour and depth topics paired by stamp) "
                     "into OUT/<frame id>/. Frames whose segments.json exists are skipped; a frame that fails is "
                     "reported and the batch goes on; OUT/batch_summary.json lists every frame's outcome.",
         epilog=_EXIT_CODES)
-    batch.add_argument("dataset", type=Path, help="dataset folder")
+    batch.add_argument("dataset", type=Path, help="dataset folder, ROS 1 .bag file or ROS 2 bag folder")
     batch.add_argument("-o", "--output", type=Path, required=True, help="output folder")
-    batch.add_argument("--kind", choices=["auto", "folder", "tum", "icl"], default="auto",
+    batch.add_argument("--kind", choices=["auto", "folder", "tum", "icl", "bag"], default="auto",
                        help="dataset layout (default: told from its files)")
     _add_camera(batch, required=False)
     _add_depth_checks(batch, "each frame's sidecar's depth_scale, else the intrinsics file's, else the camera's, "
@@ -204,8 +346,38 @@ def build_parser() -> argparse.ArgumentParser:
     batch.add_argument("--overwrite", action="store_true", help="segment finished frames again")
     batch.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
     _add_formats(batch)
+    batch.add_argument("--world-frame", action="store_true",
+                       help="write segments.json, PLYs and scene.glb in the world frame of each frame's camera pose "
+                            "(TUM groundtruth.txt, trajectory.log, a bag's tf or --pose-topic); every posed frame's "
+                            "segments.json has its pose either way")
+    _add_bag_options(batch)
     _add_boundary_model(batch)
+    _add_granularity(batch)
+    _add_rerun(batch)
     batch.set_defaults(run=_batch)
+
+    fuse = commands.add_parser(
+        "fuse", help="fuse a posed sequence into one 3-D map of instances and planes",
+        description="Segment every frame of a posed sequence (a TUM RGB-D sequence with groundtruth.txt, an "
+                    "ICL-NUIM/Open3D folder with trajectory.log) and fuse them into one map whose instance ids hold "
+                    "across frames: OUT/mesh.ply (per-vertex instance id and colour), OUT/scene.glb (one node per "
+                    "instance), OUT/instances.json and OUT/labels/<frame>.png (every frame in the map's ids).",
+        epilog=_EXIT_CODES)
+    fuse.add_argument("dataset", type=Path, help="sequence folder with poses")
+    fuse.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    fuse.add_argument("--kind", choices=["auto", "folder", "tum", "icl"], default="auto",
+                      help="dataset layout (default: told from its files)")
+    _add_camera(fuse, required=False)
+    _add_depth_checks(fuse, "as for batch")
+    fuse.add_argument("--stride", type=int, default=1, help="fuse every STRIDE-th posed frame (default 1)")
+    fuse.add_argument("--max-frames", type=int, help="fuse at most N frames (after --stride)")
+    fuse.add_argument("--skip-unposed", action="store_true", help="leave out frames without a pose instead of failing")
+    fuse.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default %(default)s)")
+    fuse.add_argument("--sdf-trunc", type=float, help="TSDF truncation in metres (default: 4 voxels)")
+    fuse.add_argument("--depth-max", type=float, default=6.0, help="ignore depth beyond this, metres (default %(default)s)")
+    fuse.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    _add_boundary_model(fuse)
+    fuse.set_defaults(run=_fuse)
     return parser
 
 

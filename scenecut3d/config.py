@@ -8,8 +8,6 @@ import numbers
 import os
 from dataclasses import dataclass
 
-import numpy as np
-
 __all__ = ["SceneCutConfig"]
 
 
@@ -40,7 +38,13 @@ class SceneCutConfig:
         A node becomes a plane candidate only with at least this many valid points. Paper: 5000,
         stated for 640×480 frames; scaled by ``H·W / 640·480`` for other sizes (see :meth:`scaled`).
     min_plane_area : float
-        Smallest plane candidate, in m² (area on the plane, from the pixels' footprints). Paper: 0.5.
+        Smallest plane, in m² (area on the plane, from the pixels' footprints), unless it covers
+        ``min_plane_share`` of the view. Paper: 0.5; ours: 0.25, a small table top (0.5 m × 0.5 m),
+        which the paper's value reported as an object.
+    min_plane_share : float
+        A surface that covers at least this share of the frame's valid pixels is large enough to be
+        a plane whatever its area: plane size relative to what the camera sees, so that a table seen
+        from 0.5 m, a few tenths of a square metre, is a plane. Ours: 0.2.
     color_spread : float
         The colour scale of each plane is ``max(σc, color_spread · s_p)``, ``s_p`` the standard
         deviation of the plane's colour, so textured surfaces (wood, carpet) are not shattered.
@@ -90,8 +94,16 @@ class SceneCutConfig:
         like ``min_plane_inliers``) get the objectness ``min_objectness``: the authors' released
         code uses 1000 and 150 000. Without the lower bound, every small texture blob is an object.
     min_objectness : float
-        Lower clamp of f(R) in Eq. 7 before the logarithm, so that ``log f`` stays finite; the
-        authors' code uses 0.001.
+        Lower clamp of Eq. 7's f(R) (before ``objectness_scale``), so that ``log f`` stays finite, and
+        the objectness of regions outside ``min_object_pixels .. max_object_pixels``; the authors' code
+        uses 0.001.
+    min_segment_pixels : int
+        Granularity: no segment has fewer valid, reliable depth pixels than this (at 640×480; scaled
+        with the frame's size). A smaller region of the hierarchy is absorbed into the neighbour it
+        merges with first before the cut (:func:`~scenecut3d.hierarchy.build_hierarchy`), without
+        changing that neighbour's plane fit or scores. Pixels without depth and the mixed pixels of
+        depth edges (:func:`~scenecut3d.sensor.reliable_depth`) do not count, so depth-shadow fringes
+        always join a neighbour. Ours: 300, a pen seen from 1 m; 0 keeps every watershed region.
     working_max_pixels : int
         Normals, boundaries, the watershed/UCM and PCL's plane proposals run on the frame reduced
         by the smallest integer factor that leaves at most this many pixels (76 800 = 320×240, so
@@ -125,7 +137,8 @@ class SceneCutConfig:
     l_mid: float = 0.3
     sigma_l: float = 0.2
     min_plane_inliers: int = 5000
-    min_plane_area: float = 0.5
+    min_plane_area: float = 0.25
+    min_plane_share: float = 0.2
     color_spread: float = 1.0
     normal_spread: float = 2.0
     max_plane_rms: float = 0.02
@@ -139,6 +152,7 @@ class SceneCutConfig:
     min_object_pixels: int = 1000
     max_object_pixels: int = 150_000
     min_objectness: float = 1e-3
+    min_segment_pixels: int = 300
     working_max_pixels: int = 76_800
     boundary_quantization: int = 64
     normal_smoothing_size: float = 10.0
@@ -147,7 +161,7 @@ class SceneCutConfig:
     boundary_fusion_weight: float | None = None
 
     def __post_init__(self):
-        positive = ("objectness_scale", "pcl_plane_angle", "sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness",
+        positive = ("objectness_scale", "min_plane_share", "pcl_plane_angle", "sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness",
                     "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle")
         if self.boundary_model is not None:
             if not isinstance(self.boundary_model, (str, os.PathLike)) or not os.fspath(self.boundary_model):
@@ -161,7 +175,8 @@ class SceneCutConfig:
                 if not isinstance(value, bool):
                     raise TypeError(f"SceneCutConfig.{field.name} must be True or False, got {value!r}")
                 continue
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+            # numpy's bool_ is no numbers.Real either
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
                 raise TypeError(f"SceneCutConfig.{field.name} must be a finite number, got {value!r}")
             value = float(value) if field.type in (float, "float") else value
             object.__setattr__(self, field.name, value)
@@ -169,7 +184,7 @@ class SceneCutConfig:
                 raise ValueError(f"SceneCutConfig.{field.name} must be positive, got {value}")
             if value < 0:
                 raise ValueError(f"SceneCutConfig.{field.name} must not be negative, got {value}")
-        for name in ("min_plane_inliers", "min_object_pixels", "max_object_pixels", "max_plane_candidates", "working_max_pixels", "boundary_quantization"):
+        for name in ("min_plane_inliers", "min_object_pixels", "max_object_pixels", "min_segment_pixels", "max_plane_candidates", "working_max_pixels", "boundary_quantization"):
             if not float(getattr(self, name)).is_integer():
                 raise TypeError(f"SceneCutConfig.{name} must be an integer, got {getattr(self, name)!r}")
             object.__setattr__(self, name, int(getattr(self, name)))

@@ -20,7 +20,7 @@ from .geometry import RegionMoments, detect_planes, region_moments
 from .hierarchy import Hierarchy
 from .sensor import axial_noise
 
-__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone"]
+__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone", "large_enough_plane", "flat_enough", "image_spread"]
 
 
 def hsv_cone(rgb: np.ndarray) -> np.ndarray:
@@ -32,15 +32,16 @@ def hsv_cone(rgb: np.ndarray) -> np.ndarray:
     return np.stack([hsv[..., 1] * np.cos(hue), hsv[..., 1] * np.sin(hue), hsv[..., 2]], axis=-1).astype(np.float32)
 
 
-def objectness(altitudes: np.ndarray, parents: np.ndarray, l_mid: float = 0.3, sigma_l: float = 0.2) -> np.ndarray:
+def objectness(levels: np.ndarray, parents: np.ndarray, l_mid: float = 0.3, sigma_l: float = 0.2) -> np.ndarray:
     """Eq. 7: ``f(R) = |b_ex − b_in| exp(−(l_R − l_mid)² / σl²)``.
 
     ``b_in`` is the UCM level at which R is formed (the strongest of its internal contours that
-    merged it; 0 for leaves), ``b_ex`` the level at which it merges into its parent (1 for the
-    root), and the region's level ``l_R`` is ``b_in``, the level where it appears.
+    merged it, :attr:`Hierarchy.levels`; 0 for a watershed region), ``b_ex`` the level at which it
+    merges into its parent (1 for the root), and the region's level ``l_R`` is ``b_in``, the level
+    where it appears.
     """
-    b_in = altitudes
-    b_ex = altitudes[parents].copy()
+    b_in = levels
+    b_ex = levels[parents].copy()
     root = parents == np.arange(len(parents))
     b_ex[root] = 1.0
     return np.abs(b_ex - b_in) * np.exp(-((b_in - l_mid) ** 2) / sigma_l**2)
@@ -110,6 +111,8 @@ class NodeScores:
         Region moments of every node (sums over the node's leaves).
     sum_z3 : (K,) float64
         Σ z³ over the node's valid points: a region on plane (n, d) covers Σ z³ / (fx fy |d|) m².
+    image_sums : (K, 5) float64
+        Σu, Σv, Σu², Σuv, Σv² over the pixel coordinates of those points (:func:`image_spread`).
     node_planes : (K, 4)
         Least-squares plane n·x + d = 0 of every node (NaN with fewer than 3 points).
     node_rms : (K,)
@@ -130,6 +133,7 @@ class NodeScores:
     pixels: np.ndarray
     moments: RegionMoments
     sum_z3: np.ndarray
+    image_sums: np.ndarray
     node_planes: np.ndarray
     node_rms: np.ndarray
     objectness: np.ndarray
@@ -183,12 +187,41 @@ def _moments_from_matrix(a: np.ndarray) -> RegionMoments:
 
 @dataclass(eq=False)
 class _PlanePool:
-    """Plane proposals with the moments and Σz³ of the points they were fitted on."""
+    """Plane proposals with the moments, Σz³ and image moments of the points they were fitted on."""
 
     planes: np.ndarray
     own: RegionMoments
     own_z3: np.ndarray
+    own_image: np.ndarray
     source_node: np.ndarray  # the proposing node, −1 for PCL's multi-plane segmentation
+
+
+def _pixel_sums(labels: np.ndarray, n: int, frame: Frame) -> np.ndarray:
+    """(n, 6) sums over the valid pixels of each label 0..n-1 (others ignored): Σz³, then the image
+    moments Σu, Σv, Σu², Σuv, Σv² (pixel coordinates, see :func:`image_spread`)."""
+    h, w = frame.shape
+    flat = labels.ravel()
+    z = frame.depth.ravel()
+    on = (flat >= 0) & np.isfinite(z)
+    index = np.flatnonzero(on)
+    lab = flat[index]
+    v, u = np.divmod(index, w)
+    u, v = u.astype(np.float64), v.astype(np.float64)
+    weights = (z[index].astype(np.float64) ** 3, u, v, u * u, u * v, v * v)
+    return np.stack([np.bincount(lab, weights=x, minlength=n) for x in weights], axis=1)
+
+
+def image_spread(count: np.ndarray, image_sums: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(R,) the share of the image that each region's pixels span: ``12 sqrt(det C) / (H W)``, C the
+    covariance of their pixel coordinates (from the sums Σu, Σv, Σu², Σuv, Σv²). An a × b rectangle
+    spans ab pixels; a table seen between the objects on it spans about its outline."""
+    count = np.asarray(count, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mu, mv = image_sums[:, 0] / count, image_sums[:, 1] / count
+        cuu = image_sums[:, 2] / count - mu * mu
+        cuv = image_sums[:, 3] / count - mu * mv
+        cvv = image_sums[:, 4] / count - mv * mv
+        return 12 * np.sqrt(np.maximum(cuu * cvv - cuv * cuv, 0)) / (shape[0] * shape[1])
 
 
 def propose_planes(frame: Frame, normals: np.ndarray, config: SceneCutConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -235,11 +268,33 @@ def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels
     n_groups = int(group.max()) + 1 if len(group) else 0
     own = pieces.sum_groups(group, n_groups)
     plane_normals, offsets, _ = own.fit_planes()
-    z = frame.depth.ravel()
-    on_plane = (labels.ravel() > 0) & np.isfinite(z)
-    piece_z3 = np.bincount(labels.ravel()[on_plane] - 1, weights=z[on_plane].astype(np.float64) ** 3, minlength=len(planes))
-    z3 = np.bincount(group, weights=piece_z3, minlength=n_groups)
-    return _PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, z3, np.full(n_groups, -1))
+    piece_sums = _pixel_sums(labels - 1, len(planes), frame)
+    sums = np.stack([np.bincount(group, weights=piece_sums[:, i], minlength=n_groups) for i in range(6)], axis=1)
+    return _PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, sums[:, 0], sums[:, 1:],
+                      np.full(n_groups, -1))
+
+
+def flat_enough(moments: RegionMoments, rms: np.ndarray, config: SceneCutConfig) -> np.ndarray:
+    """Whether surfaces of these moments, fitted by a plane with ``rms`` (m), are flat enough to be
+    planes: ``rms ≤ max_plane_rms + 2 noise(z)``, noise the sensor's axial noise at their RMS depth."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms_z = np.sqrt(moments.sum_xx[:, 2, 2] / moments.count)
+        return rms <= config.max_plane_rms + 2 * axial_noise(rms_z)
+
+
+def large_enough_plane(moments: RegionMoments, area: np.ndarray, image_sums: np.ndarray, frame: Frame,
+                       config: SceneCutConfig) -> np.ndarray:
+    """Whether surfaces of these moments, visible ``area`` (m²) and image moments are large enough to be planes.
+
+    A plane needs ``min_plane_inliers`` points (scaled to the frame's size) and either
+    ``min_plane_area`` m² (the paper's absolute size) or to span ``min_plane_share`` of the image
+    (:func:`image_spread`): the size relative to what the camera sees, so that a small table seen
+    from close by, around the objects on it, is a plane.
+    """
+    points = moments.count
+    with np.errstate(invalid="ignore"):
+        return ((points >= config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]))
+                & ((area >= config.min_plane_area) | (image_spread(points, image_sums, frame.shape) >= config.min_plane_share)))
 
 
 def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -> np.ndarray:
@@ -250,15 +305,13 @@ def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -
     with np.errstate(invalid="ignore", divide="ignore"):
         squared = np.einsum("pi,pij,pj->p", n, own.sum_xx, n) + 2 * d * np.einsum("pi,pi->p", own.sum_x, n) + count * d**2
         rms = np.sqrt(np.maximum(squared, 0) / count)
-        rms_z = np.sqrt(own.sum_xx[:, 2, 2] / count)
         agreement = np.einsum("pi,pi->p", own.sum_n, n) / own.count_n
         area = pool.own_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(d))
     ok = (
-        (own.count >= config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]))
+        large_enough_plane(own, area, pool.own_image, frame, config)
         & np.isfinite(planes).all(axis=1)
-        & (rms <= config.max_plane_rms + 2 * axial_noise(rms_z))
+        & flat_enough(own, rms, config)
         & (agreement >= config.min_plane_normal_agreement)
-        & (area >= config.min_plane_area)
     )
     proposals = np.flatnonzero(ok)
     # PCL's planes first (robust fits), then the nodes', each group largest first.
@@ -304,27 +357,25 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     config = config or SceneCutConfig()
     tree = hierarchy.tree
     n_leaves = hierarchy.n_leaves
-    leaf_labels = hierarchy.leaf_labels
     colors = hsv_cone(frame.color)
-    leaf = region_moments(frame.xyz, normals, colors, leaf_labels, n_leaves)
-    flat = leaf_labels.ravel()
-    z = frame.depth.ravel()
-    valid = np.isfinite(z)
-    leaf_pixels = np.bincount(flat, minlength=n_leaves).astype(np.float64)
-    leaf_z3 = np.bincount(flat[valid], weights=z[valid].astype(np.float64) ** 3, minlength=n_leaves)
-    leaf_matrix = np.concatenate([_moment_matrix(leaf), leaf_pixels[:, None], leaf_z3[:, None]], axis=1)
+    # Absorbed small regions (scored label −1) count in their leaf's size, not in its moments.
+    leaf = region_moments(frame.xyz, normals, colors, hierarchy.scored_labels, n_leaves)
+    leaf_pixels = np.bincount(hierarchy.leaf_labels.ravel(), minlength=n_leaves).astype(np.float64)
+    leaf_sums = _pixel_sums(hierarchy.scored_labels, n_leaves, frame)
+    leaf_matrix = np.concatenate([_moment_matrix(leaf), leaf_pixels[:, None], leaf_sums], axis=1)
     node_matrix = np.asarray(hg.accumulate_sequential(tree, leaf_matrix, hg.Accumulators.sum))
     moments = _moments_from_matrix(node_matrix[:, :32])
     pixels = np.rint(node_matrix[:, 32]).astype(np.int64)
-    sum_z3 = node_matrix[:, 33]
+    sum_z3, image_sums = node_matrix[:, 33], node_matrix[:, 34:]
 
     plane_normals, offsets, rms = moments.fit_planes()
     node_planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
-    pool = _PlanePool(node_planes, moments, sum_z3, np.arange(len(node_planes)))
+    pool = _PlanePool(node_planes, moments, sum_z3, image_sums, np.arange(len(node_planes)))
     if proposals is not None:
         pcl = _proposal_pool(frame, normals, colors, *proposals, config)
         pool = _PlanePool(np.concatenate([pcl.planes, node_planes]), _concat_moments([pcl.own, moments]),
-                          np.concatenate([pcl.own_z3, sum_z3]), np.concatenate([pcl.source_node, pool.source_node]))
+                          np.concatenate([pcl.own_z3, sum_z3]), np.concatenate([pcl.own_image, image_sums]),
+                          np.concatenate([pcl.source_node, pool.source_node]))
     chosen = _select_candidates(pool, config, frame)
     candidates = pool.planes[chosen]
     candidate_nodes = pool.source_node[chosen]
@@ -340,10 +391,11 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     if config.objectness_scale is None:
         raise ValueError("config.objectness_scale is None: it is the boundary detector's calibration, which SceneCut "
                          "resolves; pass a config with it set (e.g. GeometricBoundaryDetector.objectness_scale)")
-    f = config.objectness_scale * objectness(hierarchy.altitudes, tree.parents(), config.l_mid, config.sigma_l)
+    f = config.objectness_scale * objectness(hierarchy.levels, tree.parents(), config.l_mid, config.sigma_l)
     n_pixels = frame.shape[0] * frame.shape[1]
     size_ok = (pixels >= config.scaled("min_object_pixels", n_pixels)) & (pixels <= config.scaled("max_object_pixels", n_pixels))
-    f = np.where(size_ok, f, config.min_objectness)
-    object_score = moments.count * np.log(np.maximum(f, config.min_objectness))
-    return NodeScores(pixels, moments, sum_z3, node_planes, rms, f, object_score, candidates,
+    floor = config.objectness_scale * config.min_objectness
+    f = np.where(size_ok, np.maximum(f, floor), floor)
+    object_score = moments.count * np.log(f)
+    return NodeScores(pixels, moments, sum_z3, image_sums, node_planes, rms, f, object_score, candidates,
                       candidate_colors, normal_sigmas, color_sigmas, candidate_nodes, plane_score)

@@ -1,4 +1,5 @@
-"""Input stage: one organized RGB-D frame, from Open3D, numpy arrays or image files.
+"""Input stage: one organized RGB-D frame, from Open3D, numpy arrays, image files or an organized
+point cloud (a PCD file, an H×W×3 array of points, an Open3D point cloud).
 
 A :class:`Frame` is the H×W grid of back-projected points (metres, NaN where the depth is invalid),
 the H×W×3 ``uint8`` colour and the pinhole :class:`Intrinsics`. Pixel ``(v, u)`` of every array is
@@ -17,13 +18,15 @@ import os
 import sys
 import warnings
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from ._validate import MAX_PIXELS, positive_integer, positive_number
 
 __all__ = ["Intrinsics", "Frame", "as_frame", "reduction_factor", "upsample", "read_intrinsics", "read_json_object", "read_image", "DepthScaleWarning",
-           "MIN_DEPTH_M", "MAX_PIXELS", "PLAUSIBLE_MEDIAN_DEPTH_M", "MIN_VALID_SHARE"]
+           "MIN_DEPTH_M", "MAX_PIXELS", "PLAUSIBLE_MEDIAN_DEPTH_M", "MIN_VALID_SHARE", "PCDFile", "read_pcd",
+           "fit_pinhole", "PinholeFit", "MAX_PINHOLE_RESIDUAL_PX"]
 
 #: Smallest valid depth (1 µm): nearer depth is invalid, like zero, so that no stage divides by ~0.
 MIN_DEPTH_M = 1e-6
@@ -40,6 +43,10 @@ _KNOWN_SCALES = ((1.0, "metres"), (1000.0, "millimetres: NYU, Kinect, RealSense"
 _OPEN3D_DEPTH_TRUNC = 3.0
 #: Share of invalid pixels, with the depth ending just below 3 m, that betrays Open3D's default truncation.
 _TRUNCATED_INVALID_SHARE = 0.2
+#: Largest RMS distance (pixels) between a cloud's pixels and its points projected through its pinhole
+#: camera: beyond it the cloud is not one camera's image grid (a PCL or Open3D cloud made from depth
+#: projects back to within ~1e-4 px).
+MAX_PINHOLE_RESIDUAL_PX = 1.0
 
 
 class DepthScaleWarning(UserWarning):
@@ -198,6 +205,179 @@ def read_image(path) -> np.ndarray:
         raise ValueError(f"cannot read image {path!r}: {e}") from None
 
 
+class PCDFile(NamedTuple):
+    """A PCD file as PCL reads it (:func:`read_pcd`).
+
+    Attributes
+    ----------
+    points : (H, W) structured array
+        One named field per PCD field (``x``, ``y``, ``z``, ``rgb`` or ``rgba`` as packed ``uint32``
+        or ``float32``, ``label``, …), in the file's types; an unorganized cloud is (1, N).
+    origin : (3,) float64
+        The VIEWPOINT translation: the sensor's position in the cloud's frame.
+    orientation : (4,) float64
+        The VIEWPOINT rotation as a quaternion (w, x, y, z).
+    """
+
+    points: np.ndarray
+    origin: np.ndarray
+    orientation: np.ndarray
+
+    @property
+    def organized(self) -> bool:
+        """Whether the cloud has an image grid (height > 1)."""
+        return self.points.shape[0] > 1
+
+
+def read_pcd(path) -> PCDFile:
+    """Read a PCD file (ascii, binary or binary_compressed; any fields) with PCL's ``PCDReader``.
+
+    Padding fields (``_``) are left out. ``ValueError`` when the file is missing or PCL cannot read it.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from scenecut3d.frame import read_pcd
+    >>> path = os.path.join(tempfile.mkdtemp(), "two.pcd")
+    >>> _ = open(path, "w").write("VERSION 0.7\\nFIELDS x y z label\\nSIZE 4 4 4 4\\nTYPE F F F U\\nCOUNT 1 1 1 1\\n"
+    ...                          "WIDTH 2\\nHEIGHT 1\\nVIEWPOINT 0 0 0 1 0 0 0\\nPOINTS 2\\nDATA ascii\\n"
+    ...                          "0.1 0.2 1.5 7\\nnan nan nan 0\\n")
+    >>> cloud = read_pcd(path)
+    >>> cloud.points.shape, cloud.points["label"].tolist(), cloud.organized
+    ((1, 2), [[7, 0]], False)
+    """
+    from . import _native
+
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"PCD file not found: {path!r}")
+    raw = _native.read_pcd(path)
+    h, w, step = raw["height"], raw["width"], raw["point_step"]
+    data = raw["data"]
+    if h * w * step != data.size:
+        raise ValueError(f"PCD file {path!r}: {data.size} bytes of points for {w}×{h} points of {step} bytes")
+    order = ">" if raw["is_bigendian"] else "<"
+    names, formats, offsets = [], [], []
+    for name, offset, code, count in raw["fields"]:
+        if name == "_" or name in names:
+            continue
+        if not code:
+            raise ValueError(f"PCD file {path!r}: field {name!r} has a type numpy does not know")
+        names.append(name)
+        formats.append((order + code, (count,)) if count > 1 else order + code)
+        offsets.append(offset)
+    dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": max(step, 1)})
+    points = data.view(dtype).reshape(h, w) if step else np.zeros((h, w), dtype)
+    return PCDFile(points, np.array(raw["origin"][:3], dtype=np.float64), np.array(raw["orientation"], dtype=np.float64))
+
+
+def _pcd_color(points: np.ndarray, source: str) -> np.ndarray:
+    """(H, W, 3) uint8 colour of a PCD cloud: its packed ``rgb``/``rgba`` field (PCL's layout, 0x00RRGGBB in
+    four bytes of either type) or separate ``r``, ``g``, ``b`` fields."""
+    names = points.dtype.names
+    for name in ("rgb", "rgba"):
+        if name in names and points.dtype[name].itemsize == 4 and points.dtype[name].shape == ():
+            packed = np.ascontiguousarray(points[name]).view(np.uint32)
+            if points.dtype[name].byteorder == ">":
+                packed = packed.byteswap()
+            return np.stack([(packed >> 16) & 255, (packed >> 8) & 255, packed & 255], axis=-1).astype(np.uint8)
+    if all(c in names for c in "rgb"):
+        return _colour_to_uint8(np.stack([points[c] for c in "rgb"], axis=-1))
+    raise ValueError(f"{source} has no colour (fields {' '.join(names)}): scenecut3d needs PointXYZRGB or "
+                     "PointXYZRGBA points (an rgb or rgba field)")
+
+
+def _rotation(quaternion) -> np.ndarray:
+    """3×3 rotation of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = np.asarray(quaternion, dtype=np.float64) / np.linalg.norm(quaternion)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+class PinholeFit(NamedTuple):
+    """What :func:`fit_pinhole` finds: the camera and how far the points are from it, in pixels."""
+
+    intrinsics: "Intrinsics"
+    rms_px: float
+    max_px: float
+
+
+def _projection_ratios(xyz: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Column ``u``, row ``v``, ``x / z`` and ``y / z`` (float64) of every valid pixel."""
+    v, u = np.nonzero(valid)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = xyz[:, :, 2].astype(np.float64)
+        return u, v, (xyz[:, :, 0] / z)[valid], (xyz[:, :, 1] / z)[valid]
+
+
+def _reprojection(ratios, fx, fy, cx, cy) -> tuple[float, float]:
+    """RMS and largest distance (pixels) between each valid pixel and its point projected through the camera."""
+    u, v, a, b = ratios
+    squared = (fx * a + (cx - u)) ** 2 + (fy * b + (cy - v)) ** 2
+    return float(np.sqrt(squared.mean())), float(np.sqrt(squared.max()))
+
+
+def fit_pinhole(xyz: np.ndarray, valid: np.ndarray | None = None) -> PinholeFit:
+    """The pinhole camera that best projects an organized cloud's points onto their pixels.
+
+    Least squares on the valid pixels, each axis on its own: ``u = fx · x / z + cx`` over the
+    columns ``u`` and ``v = fy · y / z + cy`` over the rows ``v``. The residual is the distance
+    between each pixel and its projected point.
+
+    Parameters
+    ----------
+    xyz : (H, W, 3) float array
+        Points in the camera frame (x right, y down, z forward).
+    valid : (H, W) bool, optional
+        The pixels to use; by default those with finite points at ``z >= MIN_DEPTH_M``.
+
+    Raises
+    ------
+    ValueError
+        Fewer than two distinct valid columns or rows (nothing to fit), or points that do not
+        grow with the pixel coordinates (x not to the right or y not down: named as such when
+        the points fit a mirrored camera).
+
+    Examples
+    --------
+    >>> from scenecut3d.frame import Intrinsics, backproject, fit_pinhole
+    >>> import numpy as np
+    >>> k = Intrinsics(64, 48, 52.5, 52.5, 31.5, 23.5)
+    >>> fit = fit_pinhole(backproject(np.full((48, 64), 2.0, np.float32), k))
+    >>> round(fit.intrinsics.fx, 3), round(fit.intrinsics.cy, 3), fit.rms_px < 1e-3
+    (52.5, 23.5, True)
+    """
+    xyz = np.asarray(xyz)
+    h, w = xyz.shape[:2]
+    if valid is None:
+        with np.errstate(invalid="ignore"):
+            valid = np.isfinite(xyz).all(axis=2) & (xyz[:, :, 2] >= MIN_DEPTH_M)
+    ratios = _projection_ratios(xyz, valid)
+    u, v, a, b = ratios
+    params = []
+    for pixel, ratio, axis, names in ((u, a, "columns", ("fx", "cx", "x", "right")),
+                                      (v, b, "rows", ("fy", "cy", "y", "down"))):
+        if len(pixel) < 2 or pixel.min() == pixel.max():
+            raise ValueError(f"cannot recover the camera from the points: the valid points lie in {len(np.unique(pixel))} "
+                             f"of the {axis}; pass intrinsics")
+        dr, dp = ratio - ratio.mean(), pixel - pixel.mean()
+        spread = float(dr @ dr)
+        focal = float(dr @ dp) / spread if spread > 0 else 0.0
+        if not focal > 0:
+            misfit = float(np.sqrt(np.mean((dp - focal * dr) ** 2)))
+            if misfit <= MAX_PINHOLE_RESIDUAL_PX:  # a mirrored axis, else no projection at all
+                raise ValueError(f"the points' {names[2]}/z falls along the {axis} (fitted {names[0]} = {focal:.4g}): "
+                                 f"the camera frame is x right, y down, z forward (PCL's and Open3D's); a cloud in "
+                                 f"another convention (OpenGL's y up, z backward; ROS's x forward) must be rotated into it")
+            raise ValueError(f"not a pinhole projection of its pixels: the points' {names[2]}/z does not follow the {axis} "
+                             f"({misfit:.3g} px (RMS) from the best line); are the points stored in pixel order?")
+        params += [focal, float(pixel.mean() - focal * ratio.mean())]
+    fx, cx, fy, cy = params
+    rms, largest = _reprojection(ratios, fx, fy, cx, cy)
+    return PinholeFit(Intrinsics(w, h, fx, fy, cx, cy), rms, largest)
+
+
 def _as_array(value, name: str) -> np.ndarray:
     try:
         return np.asarray(value)
@@ -309,8 +489,12 @@ class Frame:
         The pinhole camera that produced ``xyz``.
     source : dict
         What it was made from, as far as known: ``depth_scale`` (the raw depth units per metre it
-        was divided by) and ``color``/``depth`` (absolute paths of the image files). Empty for a
-        frame built from points.
+        was divided by) and ``color``/``depth`` (absolute paths of the image files). For a frame
+        read from a cloud (:meth:`from_points`, :meth:`from_pcd`): ``cloud`` (the PCD file),
+        ``intrinsics`` (``"fitted"`` to the points or ``"given"``), ``pinhole_rms_px`` and
+        ``pinhole_max_px`` (how far, in pixels, the points project from their pixels through
+        :attr:`intrinsics`) and ``viewpoint`` (a PCD VIEWPOINT the points were moved out of). Empty
+        for a frame built directly.
     """
 
     xyz: np.ndarray
@@ -444,6 +628,152 @@ class Frame:
         return frame
 
     @classmethod
+    def from_points(cls, xyz, color, intrinsics=None, depth_scale: float | None = None, *, strict: bool = False) -> "Frame":
+        """Build a frame from an organized cloud: H×W×3 points and their H×W×3 colour.
+
+        The depth of each pixel is its point's z. Without ``intrinsics`` the camera is recovered
+        from the points (:func:`fit_pinhole`), and a cloud whose points are not a pinhole
+        projection of their pixels is refused; given ``intrinsics`` are used as they are (their
+        size must be the cloud's), and points far from them are a warning. Either way
+        :attr:`source` records where the camera came from (``"intrinsics": "fitted"`` or
+        ``"given"``) and the reprojection residual (``pinhole_rms_px``, ``pinhole_max_px``).
+
+        Parameters
+        ----------
+        xyz : (H, W, 3) float array
+            Points in the camera frame (x right, y down, z forward; metres unless ``depth_scale``
+            says otherwise), row-major by pixel; NaN, infinite points and points at
+            z < :data:`MIN_DEPTH_M` are invalid pixels.
+        color : (H, W, 3) uint8, (H, W, 4), (H, W) grey, uint16 or float in [0, 1]
+        intrinsics : optional
+            As :meth:`from_arrays`.
+        depth_scale : float, optional
+            Coordinate units per metre (default 1: metres, PCL's and Open3D's unit).
+        strict : bool
+            Refuse implausible depth, and points far from the given ``intrinsics``, instead of warning.
+
+        Raises
+        ------
+        TypeError
+            Non-numeric points, colour of an unusable dtype.
+        ValueError
+            Shapes that are not H×W×3 or do not match, no valid point, or (without ``intrinsics``)
+            points that are not a pinhole projection of their pixels (RMS residual above
+            :data:`MAX_PINHOLE_RESIDUAL_PX`, named with its likely causes).
+
+        Examples
+        --------
+        >>> from scenecut3d import Frame
+        >>> from scenecut3d.synthetic import default_scene
+        >>> scene = default_scene().frame()
+        >>> frame = Frame.from_points(scene.xyz, scene.color)
+        >>> round(frame.intrinsics.fx, 2), frame.source["intrinsics"], frame.source["pinhole_rms_px"] < 0.01
+        (525.0, 'fitted', True)
+        """
+        return cls._from_cloud(xyz, color, intrinsics, depth_scale, strict, "the cloud", {})
+
+    @classmethod
+    def from_pcd(cls, path, intrinsics=None, depth_scale: float | None = None, *, strict: bool = False) -> "Frame":
+        """Read an organized PCD file (PointXYZRGB or PointXYZRGBA; ascii, binary or binary_compressed)
+        with PCL's reader.
+
+        Pixel ``(v, u)`` is point ``v * width + u``, as PCL's grabbers write them: in the camera's
+        optical frame (x right, y down, z forward, this package's camera frame), in metres, NaN
+        where the sensor has no depth (``pcl::io::OpenNI2Grabber::convertToXYZRGBPointCloud``:
+        ``z = depth · 0.001``, ``x = (u - cx) z / fx``, ``y = (v - cy) z / fy``). A VIEWPOINT other than
+        the identity is the sensor's pose in the cloud's frame, and the points are moved into the
+        sensor's frame first. The camera is recovered from the points unless ``intrinsics`` are
+        given, as :meth:`from_points`; :attr:`source` also holds the file (``cloud``).
+
+        Raises
+        ------
+        ValueError
+            A missing or unreadable file, a cloud without colour, an unorganized cloud (height 1:
+            the pipeline works on the image grid) and every case of :meth:`from_points`.
+        """
+        path = os.fspath(path)
+        cloud = read_pcd(path)
+        source = f"PCD file {path!r}"
+        h, w = cloud.points.shape
+        if not cloud.organized:
+            raise ValueError(f"{source} is an unorganized cloud ({w} points, height 1): scenecut3d segments the image "
+                             "grid of one camera frame, which an unorganized cloud has lost (as after a voxel filter, "
+                             "a crop or a merge); use the organized cloud the sensor gave (height > 1)")
+        names = cloud.points.dtype.names
+        missing = [c for c in "xyz" if c not in names]
+        if missing:
+            raise ValueError(f"{source} has no {' '.join(missing)} field (fields {' '.join(names)})")
+        xyz = np.stack([cloud.points[c] for c in "xyz"], axis=-1)
+        if not np.issubdtype(xyz.dtype, np.floating):
+            xyz = xyz.astype(np.float64)
+        color = _pcd_color(cloud.points, source)
+        meta = {"cloud": os.path.abspath(path)}
+        rotation = _rotation(cloud.orientation)
+        if cloud.origin.any() or not np.allclose(rotation, np.eye(3)):
+            with np.errstate(invalid="ignore"):
+                xyz = (xyz.astype(np.float64) - cloud.origin) @ rotation  # p_sensor = R^T (p - t)
+            meta["viewpoint"] = {"origin": cloud.origin.tolist(), "orientation_wxyz": cloud.orientation.tolist()}
+        return cls._from_cloud(xyz, color, intrinsics, depth_scale, strict, source, meta)
+
+    @classmethod
+    def _from_cloud(cls, xyz, color, intrinsics, depth_scale, strict: bool, source: str, meta: dict) -> "Frame":
+        """:meth:`from_points`, naming the cloud ``source`` in errors and adding ``meta`` to :attr:`source`."""
+        xyz = _as_array(xyz, "xyz")
+        if xyz.ndim != 3 or xyz.shape[2] != 3:
+            raise ValueError(f"{source}: points must be H×W×3 (an organized cloud), got shape {xyz.shape}")
+        if xyz.dtype == bool or not (np.issubdtype(xyz.dtype, np.floating) or np.issubdtype(xyz.dtype, np.integer)):
+            raise TypeError(f"{source}: points must be a floating-point array, got dtype {xyz.dtype}")
+        _check_size(xyz.shape, source)
+        color8 = _colour_to_uint8(color)
+        if color8.shape[:2] != xyz.shape[:2]:
+            raise ValueError(f"{source}: colour is {color8.shape[1]}×{color8.shape[0]} but the points are "
+                             f"{xyz.shape[1]}×{xyz.shape[0]}")
+        depth_scale = 1.0 if depth_scale is None else positive_number(depth_scale, "depth_scale")
+        with np.errstate(over="ignore", invalid="ignore"):
+            if depth_scale != 1 or xyz.dtype != np.float32:
+                xyz = (xyz.astype(np.float64) / depth_scale).astype(np.float32)
+            valid = np.isfinite(xyz).all(axis=2) & (xyz[:, :, 2] >= MIN_DEPTH_M)
+        if not valid.any():
+            finite = np.isfinite(xyz).all(axis=2)
+            behind = finite.any() and np.median(xyz[finite][:, 2]) < 0
+            raise ValueError(f"{source} has no valid point (every point NaN, infinite or at z < {MIN_DEPTH_M:g} m)"
+                             + (": its points are behind the camera (z < 0); the camera frame is x right, y down, z "
+                                "forward, and a cloud in OpenGL's convention (y up, z backward) must be flipped: "
+                                "xyz * (1, -1, -1)" if behind else ""))
+        h, w = valid.shape
+        if intrinsics is None:
+            try:
+                fit = fit_pinhole(xyz, valid)
+            except ValueError as e:
+                raise ValueError(f"{source}: {e}") from None
+            k = fit.intrinsics
+            if not fit.rms_px <= MAX_PINHOLE_RESIDUAL_PX:
+                raise ValueError(
+                    f"{source} is not a pinhole projection of its pixels: through the best-fitting camera (fx {k.fx:.1f}, "
+                    f"fy {k.fy:.1f}, cx {k.cx:.1f}, cy {k.cy:.1f}) its points land {fit.rms_px:.3g} px (RMS; largest "
+                    f"{fit.max_px:.3g} px) from their pixels, at most {MAX_PINHOLE_RESIDUAL_PX:g} px allowed. Likely: a "
+                    "cloud transformed out of the camera frame (into a map or robot frame), a lens-distortion model, "
+                    "or points not stored in pixel order; pass the camera's intrinsics to use it anyway")
+            intrinsics, how, rms, largest = k, "fitted", fit.rms_px, fit.max_px
+        else:
+            intrinsics = _intrinsics_from_any(intrinsics, (h, w))
+            if (intrinsics.height, intrinsics.width) != (h, w):
+                raise ValueError(f"{source} is {w}×{h} but the intrinsics are {intrinsics.width}×{intrinsics.height}")
+            k = intrinsics
+            rms, largest = _reprojection(_projection_ratios(xyz, valid), k.fx, k.fy, k.cx, k.cy)
+            how = "given"
+            if not rms <= MAX_PINHOLE_RESIDUAL_PX:
+                message = (f"{source}: its points land {rms:.3g} px (RMS; largest {largest:.3g} px) from their pixels "
+                           "through the given intrinsics: are they this camera's, and the points in its frame?")
+                if strict:
+                    raise ValueError(message)
+                warnings.warn(message, UserWarning, stacklevel=3)
+        frame = cls(xyz, color8, intrinsics, {"depth_scale": depth_scale, **meta, "intrinsics": how,
+                                              "pinhole_rms_px": rms, "pinhole_max_px": largest})
+        _check_plausible(frame.depth, np.dtype(np.float32), depth_scale, strict, source)
+        return frame
+
+    @classmethod
     def from_open3d(cls, rgbd, intrinsics=None, depth_scale: float | None = None, *, strict: bool = False) -> "Frame":
         """From an ``open3d.geometry.RGBDImage`` or an ``open3d.t.geometry.RGBDImage``.
 
@@ -455,9 +785,17 @@ class Frame:
         depth, divided by ``depth_scale`` (default 1000 for integer depth, 1 for float depth, as
         :meth:`from_arrays`). ``intrinsics`` defaults to Open3D's PrimeSense camera (640×480,
         f = 525, c = (319.5, 239.5)).
+
+        An ``open3d.geometry.PointCloud`` or ``open3d.t.geometry.PointCloud`` must be organized:
+        one point per pixel, row by row, NaN where invalid, with colours. Open3D keeps no width
+        and height, so the ``intrinsics`` are required and give them (their width × height must
+        be the number of points); the points are used as :meth:`from_points` uses them, and
+        ``depth_scale`` is their units per metre (default 1).
         """
         import open3d as o3d
 
+        if isinstance(rgbd, (o3d.geometry.PointCloud, o3d.t.geometry.PointCloud)):
+            return cls._from_open3d_cloud(rgbd, intrinsics, depth_scale, strict)
         if isinstance(rgbd, o3d.geometry.RGBDImage):
             color, depth = np.asarray(rgbd.color), np.asarray(rgbd.depth)
             _check_open3d_defaults(color, depth, strict)
@@ -465,10 +803,40 @@ class Frame:
             color = rgbd.color.as_tensor().cpu().numpy()
             depth = rgbd.depth.as_tensor().cpu().numpy()
         else:
-            raise TypeError(f"expected an open3d RGBDImage, got {type(rgbd).__name__}")
+            raise TypeError(f"expected an open3d RGBDImage or PointCloud, got {type(rgbd).__name__}")
         if color.ndim < 2 or depth.ndim < 2 or color.size == 0 or depth.size == 0:
             raise ValueError("the RGBDImage is empty")
         return cls.from_arrays(color, depth, intrinsics, depth_scale, strict=strict)
+
+    @classmethod
+    def _from_open3d_cloud(cls, cloud, intrinsics, depth_scale, strict: bool) -> "Frame":
+        """:meth:`from_open3d` of an ``open3d.geometry.PointCloud`` or ``open3d.t.geometry.PointCloud``."""
+        import open3d as o3d
+
+        if isinstance(cloud, o3d.t.geometry.PointCloud):
+            what = "open3d.t.geometry.PointCloud"
+            positions = cloud.point.positions.cpu().numpy() if "positions" in cloud.point else np.zeros((0, 3))
+            color = cloud.point.colors.cpu().numpy() if "colors" in cloud.point else None
+        else:
+            what = "open3d.geometry.PointCloud"
+            positions = np.asarray(cloud.points)
+            color = np.asarray(cloud.colors) if cloud.has_colors() else None
+        n = len(positions)
+        if intrinsics is None:
+            raise ValueError(f"an {what} keeps no width and height, so its image grid is unknown: pass the intrinsics "
+                             f"of the camera (width × height = its {n} points, stored row by row with NaN for invalid "
+                             "pixels, as create_from_rgbd_image(..., project_valid_depth_only=False) gives them), or "
+                             "read the organized PCD file with scenecut3d.Frame.from_pcd, which recovers the camera")
+        intrinsics = _intrinsics_from_any(intrinsics)
+        h, w = intrinsics.height, intrinsics.width
+        if n != h * w:
+            raise ValueError(f"the {what} has {n} points but the intrinsics are {w}×{h} = {h * w} pixels: an organized "
+                             "cloud has one point per pixel (NaN where invalid); was it made with "
+                             "project_valid_depth_only=True or read with remove_nan_points=True?")
+        if color is None or len(color) != n:
+            raise ValueError(f"the {what} has no colours: scenecut3d needs one colour per point")
+        return cls._from_cloud(positions.reshape(h, w, 3), color.reshape(h, w, -1), intrinsics, depth_scale, strict,
+                               f"the {what}", {})
 
     def reduced(self, factor: int) -> "Frame":
         """The frame at 1/``factor`` resolution: every ``factor``-th point (depth is never averaged
@@ -578,21 +946,49 @@ def _intrinsics_from_any(intrinsics, shape: tuple[int, int] | None = None) -> In
 def as_frame(data, intrinsics=None, depth_scale: float | None = None, *, strict: bool = False) -> Frame:
     """Turn what the user has into a :class:`Frame`.
 
-    ``data`` is a :class:`Frame`, an Open3D ``RGBDImage`` (legacy or tensor), or a ``(color, depth)``
-    pair of arrays or of image paths. Anything else is a ``TypeError``; bad arrays, files or
-    intrinsics raise as in :meth:`Frame.from_arrays` (docs/robustness.md lists every case), and
-    implausible depth is a :class:`DepthScaleWarning`, or a ``ValueError`` if ``strict``.
+    ``data`` is a :class:`Frame`, an Open3D ``RGBDImage`` (legacy or tensor), a ``(color, depth)``
+    pair of arrays or of image paths, the path of an organized ``.pcd`` file
+    (:meth:`Frame.from_pcd`), an ``(xyz, color)`` pair of numpy arrays, H×W×3 floating-point points
+    and an H×W×3 (or ×4) colour image, 8- or 16-bit or floating-point in [0, 1]
+    (:meth:`Frame.from_points`; told from ``(color, depth)`` by the second array's channels: depth
+    has one), or an organized Open3D ``PointCloud`` (legacy or
+    tensor, with ``intrinsics``; :meth:`Frame.from_open3d`). Anything else is a ``TypeError``; bad
+    arrays, files or intrinsics raise as in :meth:`Frame.from_arrays` (docs/robustness.md lists
+    every case), and implausible depth is a :class:`DepthScaleWarning`, or a ``ValueError`` if ``strict``.
     """
     if isinstance(data, Frame):
         return data
+    if isinstance(data, (str, os.PathLike)):
+        if os.fspath(data).lower().endswith(".pcd"):
+            return Frame.from_pcd(data, intrinsics, depth_scale, strict=strict)
+        raise ValueError(f"cannot segment {os.fspath(data)!r}: a single file must be an organized .pcd cloud; "
+                         "pass colour and depth images as a (color, depth) pair")
     if isinstance(data, (tuple, list)) and len(data) == 2:
-        color, depth = data
-        if isinstance(color, (str, os.PathLike)) and isinstance(depth, (str, os.PathLike)):
-            return Frame.from_files(color, depth, intrinsics, depth_scale, strict=strict)
-        return Frame.from_arrays(color, depth, intrinsics, depth_scale, strict=strict)
+        first, second = data
+        if isinstance(first, (str, os.PathLike)) and isinstance(second, (str, os.PathLike)):
+            return Frame.from_files(first, second, intrinsics, depth_scale, strict=strict)
+        if _is_points_and_colour(first, second):
+            return Frame.from_points(first, second, intrinsics, depth_scale, strict=strict)
+        return Frame.from_arrays(first, second, intrinsics, depth_scale, strict=strict)
     type_name = type(data).__module__ + "." + type(data).__name__
     if type_name.startswith("open3d"):
         return Frame.from_open3d(data, intrinsics, depth_scale, strict=strict)
     raise TypeError(
-        f"cannot segment a {type(data).__name__}: pass an open3d RGBDImage, a (color, depth) pair or a scenecut3d.Frame"
+        f"cannot segment a {type(data).__name__}: pass an open3d RGBDImage or organized PointCloud, a (color, depth) "
+        "or (xyz, color) pair, a .pcd path or a scenecut3d.Frame"
     )
+
+
+def _is_points_and_colour(first, second) -> bool:
+    """Whether a pair is (xyz, color) rather than (color, depth): H×W×3 floating-point points and an
+    H×W×3 or H×W×4 colour image (8- or 16-bit, or floating-point in [0, 1]). Depth has one
+    channel, so no (color, depth) pair that :meth:`Frame.from_arrays` accepts is taken for one."""
+    if not (isinstance(first, np.ndarray) and isinstance(second, np.ndarray)):
+        return False
+    if not (first.ndim == 3 and first.shape[2] == 3 and np.issubdtype(first.dtype, np.floating)
+            and second.ndim == 3 and second.shape[2] in (3, 4) and second.shape[:2] == first.shape[:2]):
+        return False
+    if second.dtype in (np.uint8, np.uint16):
+        return True
+    return bool(np.issubdtype(second.dtype, np.floating) and second.size and 0 <= np.nanmin(second)
+                and np.nanmax(second) <= 1)

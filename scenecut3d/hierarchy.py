@@ -1,6 +1,7 @@
 """Hierarchy stage: oriented watershed and Ultrametric Contour Map over a boundary map.
 
-The hierarchy is Arbeláez et al.'s OWT-UCM, computed by higra's ``mean_pb_hierarchy``: a
+The hierarchy is Arbeláez et al.'s OWT-UCM, computed by higra's ``mean_pb_hierarchy`` (its C++,
+compiled into the native core to run without the GIL, :mod:`scenecut3d._owt`): a
 watershed over-segmentation of the boundary map, its region adjacency graph re-weighted by the
 oriented watershed transform, then regions merged greedily by the mean boundary strength along
 their common contour. The leaves are the watershed regions (not pixels); each node's altitude is
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 import higra as hg
 import numpy as np
 
+from ._owt import mean_pb_hierarchy
 from ._validate import integer, number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
@@ -36,6 +38,14 @@ class Hierarchy:
         UCM level at which each node is formed (0 for leaves).
     leaf_labels : (H, W) int32
         The leaf region of every pixel, at the frame's resolution.
+    levels : (n_nodes,) float64 in [0, 1]
+        UCM level at which each node's region forms: its altitude for inner nodes; for a leaf, the
+        highest level of the frontiers removed inside it when small regions were absorbed (0 for a
+        plain watershed region). Eq. 7's ``b_in``.
+    scored_labels : (H, W) int32
+        ``leaf_labels``, but −1 on the pixels of small regions absorbed into a leaf that has a region
+        of its own: they take the leaf's segment but do not count in its statistics, so that a fringe
+        absorbed into a wall does not change the wall's plane fit or score.
     factor : int
         The boundary map was reduced by this integer factor before the watershed.
     """
@@ -44,6 +54,8 @@ class Hierarchy:
     altitudes: np.ndarray
     leaf_labels: np.ndarray
     factor: int
+    levels: np.ndarray
+    scored_labels: np.ndarray
     _reduced_labels: np.ndarray
     _leaf_graph: object
 
@@ -115,7 +127,7 @@ def _grid_graph(shape: tuple[int, int]):
 
 
 def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None, factor: int = 1,
-                    shape: tuple[int, int] | None = None) -> Hierarchy:
+                    shape: tuple[int, int] | None = None, valid: np.ndarray | None = None) -> Hierarchy:
     """Oriented watershed + UCM hierarchy of a boundary map (Arbeláez et al. 2011).
 
     Parameters
@@ -127,6 +139,12 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
         The boundary map is the frame reduced by this factor: leaf labels are enlarged by it.
     shape : (int, int), optional
         The frame's (H, W); defaults to the boundary map's shape times ``factor``.
+    valid : (H, W) bool, optional
+        The frame's pixels with a reliable depth (e.g. :func:`scenecut3d.sensor.reliable_depth`).
+        With it, no region of fewer than ``config.min_segment_pixels`` such pixels (scaled to the
+        frame's size) is a node of the tree: such a region is absorbed into the neighbour it merges
+        with first (higra's ``filter_non_relevant_node_from_tree``; a region without a single depth
+        pixel is always absorbed), and the tree's leaves are the regions so formed.
 
     Returns
     -------
@@ -153,7 +171,7 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
     tree = None
     if small_shape[0] * small_shape[1] > 1:
         edge_orientations = hg.weight_graph(graph, orientation, hg.WeightFunction.source)
-        tree, altitudes = hg.mean_pb_hierarchy(graph, edge_weights, small_shape, edge_orientations)
+        tree, altitudes = mean_pb_hierarchy(graph, edge_weights, small_shape, edge_orientations)
     if tree is not None and tree.num_leaves() > 1:
         tree, altitudes = hg.canonize_hierarchy(tree, altitudes)
         leaf_graph = hg.CptHierarchy.get_leaf_graph(tree)
@@ -166,4 +184,56 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
         reduced = np.zeros(small_shape, dtype=np.int32)
     altitudes = np.clip(np.asarray(altitudes, dtype=np.float64), 0.0, 1.0)
     leaf_labels = np.ascontiguousarray(upsample(reduced, k, shape), dtype=np.int32)
-    return Hierarchy(tree, altitudes, leaf_labels, k, reduced, leaf_graph)
+    levels, scored_labels = altitudes, leaf_labels
+    if valid is not None:
+        valid = np.asarray(valid, dtype=bool)
+        if valid.shape != tuple(shape):
+            raise ValueError(f"valid must be the frame's {tuple(shape)} mask, got shape {valid.shape}")
+    if valid is not None and config.min_segment_pixels > 0 and tree.num_leaves() > 1:
+        min_points = config.scaled("min_segment_pixels", shape[0] * shape[1])
+        leaf_points = np.bincount(leaf_labels[valid], minlength=tree.num_leaves()).astype(np.float64)
+        if leaf_points.min() < min_points:
+            tree, altitudes, levels, leaf_graph, reduced, absorbed = _absorb_small_regions(
+                tree, altitudes, leaf_graph, reduced, leaf_points, min_points)
+            leaf_labels = np.ascontiguousarray(upsample(reduced, k, shape), dtype=np.int32)
+            scored_labels = np.where(upsample(absorbed, k, shape), -1, leaf_labels).astype(np.int32)
+    return Hierarchy(tree, altitudes, leaf_labels, k, levels, scored_labels, reduced, leaf_graph)
+
+
+def _absorb_small_regions(tree, altitudes, leaf_graph, reduced, leaf_points, min_points):
+    """The hierarchy without regions of fewer than ``min_points`` valid pixels, their leaves contracted.
+
+    Every frontier between a small region and its sibling is removed (the area filtering of a
+    hierarchy, higra's ``filter_non_relevant_node_from_tree``), so a small region joins the neighbour
+    it merges with first; the leaves merged at level 0 then become one leaf each, so that no cut can
+    take a small region apart again. Returns the tree, its altitudes, its node levels (see
+    :class:`Hierarchy`), its leaf graph, the leaf of every pixel of the reduced grid and, on that
+    grid, the pixels of small regions absorbed into a leaf that holds a large one.
+    """
+    def small_child(binary_tree, _):
+        points = hg.accumulate_sequential(binary_tree, leaf_points, hg.Accumulators.sum)
+        return hg.accumulate_parallel(binary_tree, points, hg.Accumulators.min) < min_points
+
+    old_levels = np.asarray(hg.saliency(tree, altitudes, leaf_graph, handle_rag=False), dtype=np.float64)
+    tree, altitudes = hg.filter_non_relevant_node_from_tree(tree, altitudes, small_child, leaf_graph)
+    atom = np.asarray(hg.labelisation_horizontal_cut_from_threshold(tree, altitudes, 0.0, leaf_graph))
+    large = leaf_points >= min_points
+    atom_has_large = np.bincount(atom, weights=large, minlength=atom.max() + 1) > 0
+    absorbed = (~large & atom_has_large[atom])[reduced]
+    if atom.max() == atom.min():  # everything absorbed: one region
+        return (hg.Tree(np.zeros(1, dtype=np.int64)), np.zeros(1), np.zeros(1), hg.UndirectedGraph(1),
+                np.zeros_like(reduced), absorbed)
+    # The contracted leaves' adjacency, on the leaf graph (a few thousand edges, not the pixel grid).
+    rag = hg.make_region_adjacency_graph_from_labelisation(leaf_graph, atom)
+    saliency = hg.saliency(tree, altitudes, leaf_graph, handle_rag=False)
+    tree, altitudes = hg.canonize_hierarchy(*hg.bpt_canonical(rag, hg.rag_accumulate_on_edges(rag, hg.Accumulators.max, saliency)))
+    altitudes = np.clip(np.asarray(altitudes, dtype=np.float64), 0.0, 1.0)
+    new_leaf = np.asarray(hg.CptRegionAdjacencyGraph.get_vertex_map(rag), dtype=np.int64)
+    # A leaf built around a large watershed region forms where that region does, at level 0; one
+    # made of small regions only, at the highest original level of the frontiers inside it.
+    sources, targets = leaf_graph.edge_list()
+    inside = (new_leaf[sources] == new_leaf[targets]) & ~atom_has_large[atom[sources]]
+    levels = altitudes.copy()
+    levels[:tree.num_leaves()] = 0.0
+    np.maximum.at(levels, new_leaf[sources[inside]], old_levels[inside])
+    return (tree, altitudes, np.clip(levels, 0.0, 1.0), rag, new_leaf[reduced].astype(np.int32), absorbed)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Iterator
 
 from .boundary import DEFAULT_OBJECTNESS_SCALE, BoundaryDetector, detector_from_config
 from .config import SceneCutConfig
@@ -18,6 +19,7 @@ from .frame import as_frame, reduction_factor, upsample
 from .geometry import estimate_normals
 from .hierarchy import build_hierarchy
 from .segmentation import Segmentation, assemble_segmentation
+from .sensor import reliable_depth
 from .treecut import optimal_cut
 
 __all__ = ["SceneCut", "segment_pointcloud"]
@@ -57,7 +59,8 @@ class SceneCut:
         self.config = config
 
     def __call__(self, data, intrinsics=None, depth_scale: float | None = None) -> Segmentation:
-        """Segment a frame: an Open3D ``RGBDImage``, a ``(color, depth)`` pair or a :class:`Frame`."""
+        """Segment a frame: anything :func:`segment_pointcloud` takes (an Open3D ``RGBDImage``, a ``(color, depth)``
+        pair, an organized cloud, a :class:`Frame`)."""
         timings = {}
         clock = time.perf_counter()
 
@@ -81,7 +84,7 @@ class SceneCut:
             planes_job = side.submit(propose_planes, work, work_normals, config) if config.pcl_plane_candidates else None
             boundary = self.boundary_detector(work, work_normals)
             lap("boundary")
-            hierarchy = build_hierarchy(boundary, config, factor, frame.shape)
+            hierarchy = build_hierarchy(boundary, config, factor, frame.shape, reliable_depth(frame.depth))
             lap("hierarchy")
             proposals = None
             if planes_job is not None:
@@ -97,17 +100,70 @@ class SceneCut:
         segmentation.timings.update(timings)
         return segmentation
 
+    def stream(self, frames, intrinsics=None, depth_scale: float | None = None, *, workers: int | None = None,
+               buffer: int | None = None) -> Iterator[Segmentation]:
+        """Segment an iterable of frames, overlapping consecutive frames on several threads.
+
+        Parameters
+        ----------
+        frames : iterable
+            Any mix of what :meth:`__call__` takes (Open3D ``RGBDImage``, ``(color, depth)`` pairs,
+            :class:`Frame`); read lazily, possibly endless.
+        intrinsics, depth_scale : optional
+            As for :meth:`__call__`, for every frame.
+        workers : int, optional
+            Threads that segment frames at the same time; default: the CPU cores available.
+            The native stages (PCL, the boundary model) release the GIL, so frames overlap.
+        buffer : int, optional
+            Most frames taken from ``frames`` and not yet yielded (default ``workers + 1``): memory
+            stays flat however long the stream, and ``frames`` is read no faster than it is segmented.
+
+        Yields
+        ------
+        Segmentation
+            One per frame, in input order, equal to ``self(frame, intrinsics, depth_scale)``.
+
+        Raises
+        ------
+        Exception
+            What a frame raised (its type kept), its message prefixed with ``frame i of the stream``
+            (``i`` counts from 0; also ``error.frame_index``), after the frames before it; an error
+            of ``frames`` itself likewise. The stream then ends: frames not yet started are
+            dropped and its threads stop; so they do when the loop is left early.
+
+        Examples
+        --------
+        >>> from scenecut3d import SceneCut
+        >>> from scenecut3d.synthetic import generate_scene
+        >>> frames = (generate_scene(seed, 160, 120).frame() for seed in range(3))
+        >>> [seg.labels.shape for seg in SceneCut().stream(frames, workers=2)]
+        [(120, 160), (120, 160), (120, 160)]
+        """
+        from ._stream import check_stream_arguments, segment_stream
+
+        workers, buffer = check_stream_arguments(workers, buffer)
+        try:
+            frames = iter(frames)
+        except TypeError:
+            raise TypeError(f"frames must be an iterable of frames, got {type(frames).__name__}") from None
+        return segment_stream(lambda frame: self(frame, intrinsics, depth_scale), frames, workers, buffer)
+
 
 def segment_pointcloud(rgbd, intrinsics=None, config: SceneCutConfig | None = None, *, depth_scale: float | None = None) -> Segmentation:
     """Segment one RGB-D frame into object instances and planar surfaces.
 
     Parameters
     ----------
-    rgbd : open3d.geometry.RGBDImage, open3d.t.geometry.RGBDImage, (color, depth) or Frame
+    rgbd : open3d.geometry.RGBDImage, open3d.t.geometry.RGBDImage, (color, depth), path of a .pcd, (xyz, color), organized open3d PointCloud or Frame
         The frame. Arrays and paths are read as in :meth:`scenecut3d.Frame.from_arrays` and
-        :meth:`scenecut3d.Frame.from_files`.
+        :meth:`scenecut3d.Frame.from_files`; an organized PCD file (``"cloud.pcd"``) as in
+        :meth:`scenecut3d.Frame.from_pcd`; an ``(xyz, color)`` pair (H×W×3 floating-point points,
+        H×W×3 colour; told from ``(color, depth)`` by its second array's three channels) as in
+        :meth:`scenecut3d.Frame.from_points`; an organized Open3D ``PointCloud`` (one point per
+        pixel, with ``intrinsics``) as in :meth:`scenecut3d.Frame.from_open3d`.
     intrinsics : open3d.camera.PinholeCameraIntrinsic, Intrinsics, dict or JSON path, optional
-        Defaults to Open3D's PrimeSense camera (640×480, fx = fy = 525, cx = 319.5, cy = 239.5).
+        Defaults to Open3D's PrimeSense camera (640×480, fx = fy = 525, cx = 319.5, cy = 239.5);
+        for a PCD file or an ``(xyz, color)`` pair, to the camera fitted to the points.
     config : SceneCutConfig, optional
     depth_scale : float, optional
         Raw depth units per metre for integer depth (default 1000).

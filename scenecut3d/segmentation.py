@@ -16,7 +16,7 @@ from scipy import ndimage as ndi
 from ._validate import positive_number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
-from .energies import NodeScores
+from .energies import NodeScores, flat_enough, large_enough_plane
 from .frame import Frame
 from .hierarchy import Hierarchy
 from .labels import tint_labels
@@ -405,12 +405,75 @@ class Segmentation:
         points = self.frame.xyz.reshape(-1, 3).astype(np.float64)
         return self._meshes(self.objects, triangles[keep], tri_labels[keep], points)
 
+    def to_open3d(self, organized: bool = False):
+        """The labelled frame as one ``open3d.t.geometry.PointCloud``.
+
+        Parameters
+        ----------
+        organized : bool
+            False (the default): the valid points only, in row-major pixel order. True: one point
+            per pixel, row by row (``labels.ravel()``'s order), NaN positions where the depth is
+            invalid: what :meth:`scenecut3d.Frame.from_open3d` reads back with the frame's intrinsics.
+
+        Returns
+        -------
+        open3d.t.geometry.PointCloud
+            ``positions`` (N, 3) float32 in the camera frame (metres; x right, y down, z forward),
+            ``colors`` (N, 3) float32 RGB in [0, 1], ``normals`` (N, 3) float32
+            (:meth:`point_normals`) and ``labels`` (N, 1) int32, the segment id (0 unassigned).
+
+        Examples
+        --------
+        >>> from scenecut3d import SceneCut
+        >>> from scenecut3d.synthetic import default_scene
+        >>> seg = SceneCut()(default_scene().frame())
+        >>> cloud = seg.to_open3d()
+        >>> sorted(cloud.point), len(cloud.point.positions) == int(seg.frame.valid.sum())
+        (['colors', 'labels', 'normals', 'positions'], True)
+        """
+        import open3d as o3d
+
+        keep = slice(None) if organized else self.frame.valid.ravel()
+        cloud = o3d.t.geometry.PointCloud()
+        attributes = {"positions": self.frame.xyz.reshape(-1, 3), "colors": self.frame.color.reshape(-1, 3) / np.float32(255),
+                      "normals": self.point_normals().reshape(-1, 3), "labels": self.labels.reshape(-1, 1).astype(np.int32)}
+        for name, values in attributes.items():
+            cloud.point[name] = o3d.core.Tensor(np.ascontiguousarray(values[keep]))
+        return cloud
+
+    def point_normals(self) -> np.ndarray:
+        """(H, W, 3) float32 unit normals of the points, facing the camera, for exports.
+
+        :attr:`normals` (PCL's integral-image normals) where PCL gives one; where it does not (near
+        depth jumps and in noisy depth: about a third of the points of a Kinect-like frame), a
+        plane's pixel takes its plane's normal and an object's pixel the normal of the nearest
+        pixel of the same segment that has one; (0, 0, 0) where neither exists (pixels without a
+        valid point, segments without any normal).
+        """
+        normals = self.normals.astype(np.float32, copy=True)
+        defined = np.isfinite(normals).all(axis=2)
+        plane_normals = np.zeros((len(self.segments) + 1, 3), np.float32)
+        for s in self.planes:
+            plane_normals[s.id] = s.plane[:3]
+        on_plane = ~defined & (self.kind_image() == 1)
+        normals[on_plane] = plane_normals[self.labels[on_plane]]
+        defined |= on_plane
+        if defined.any() and not defined.all():
+            rows, cols = ndi.distance_transform_edt(~defined, return_distances=False, return_indices=True)
+            same = ~defined & (self.labels[rows, cols] == self.labels)
+            normals[same] = normals[rows[same], cols[same]]
+            defined |= same
+        normals[~defined | ~self.frame.valid] = 0
+        return normals
+
     def export(self, path, format: str | None = None):
         """Write the segmentation to disk; see :func:`scenecut3d.export.export_segmentation`.
 
         ``seg.export("scene.glb")`` writes a glTF binary scene with one node per segment;
-        ``seg.export("segments/", format="ply")`` one PLY per segment plus the label image, the
-        overlay and the JSON summary.
+        ``seg.export("scene.ply")`` the labelled cloud (points, colours, normals, segment ids) as
+        one PLY file and ``seg.export("scene.pcd")`` as one organized PCD file (PCL's
+        ``PointXYZRGBL``); ``seg.export("segments/", format="ply")`` one PLY per segment plus the
+        label image, the overlay and the JSON summary.
         """
         from .export import export_segmentation
 
@@ -497,10 +560,10 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
                           timings: dict | None = None) -> Segmentation:
     """Turn the selected nodes of a cut into labelled segments.
 
-    Nodes that took the same candidate plane become one surface, refitted on all its points; a
-    surface that ends up with fewer than ``min_plane_inliers`` points or less than
-    ``min_plane_area`` m² is discarded as a plane, as the paper's size filters discard small
-    planes, and reported as an object. A selected node without a single valid point (a region the
+    Nodes that took the same candidate plane become one surface, refitted on all its points but
+    those of absorbed small regions (:attr:`Hierarchy.scored_labels`); a surface that ends up too
+    small or not flat enough for a plane (:func:`~scenecut3d.energies.large_enough_plane`,
+    :func:`~scenecut3d.energies.flat_enough`, as for the candidates) is reported as an object. A selected node without a single valid point (a region the
     sensor saw no depth in) is no segment: each of its pixels joins the segment of the nearest
     pixel that has one, and the node is in no segment's ``nodes``.
     """
@@ -514,10 +577,12 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     group_moments = scores.moments.take(nodes).sum_groups(group_of_node, n_groups)
     group_normals, group_offsets, group_rms = group_moments.fit_planes()
     group_z3 = np.bincount(group_of_node, weights=scores.sum_z3[nodes], minlength=n_groups)
+    group_image = np.stack([np.bincount(group_of_node, weights=scores.image_sums[nodes, i], minlength=n_groups)
+                            for i in range(5)], axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         group_area = group_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(group_offsets))
-    is_plane = ((keys < n_candidates) & (group_moments.count >= config.scaled("min_plane_inliers", frame.valid.size))
-                & (group_area >= config.min_plane_area))
+    is_plane = ((keys < n_candidates) & large_enough_plane(group_moments, group_area, group_image, frame, config)
+                & flat_enough(group_moments, group_rms, config))
     group_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=n_groups)
     order = np.lexsort((-group_pixels, ~is_plane))
     order = order[group_moments.count[order] > 0]
@@ -536,15 +601,16 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
 
     flat_labels = labels.ravel()
     pixel_count = np.bincount(flat_labels, minlength=n_segments + 1)
-    rgb = frame.color.reshape(-1, 3).astype(np.float64)
-    color_sum = np.stack([np.bincount(flat_labels, weights=rgb[:, c], minlength=n_segments + 1) for c in range(3)], axis=1)
+    channels = frame.color.reshape(-1, 3).T  # each channel read contiguously by bincount
+    color_sum = np.stack([np.bincount(flat_labels, weights=c, minlength=n_segments + 1) for c in channels], axis=1)
     mean_color = np.rint(color_sum / np.maximum(pixel_count, 1)[:, None]).astype(np.uint8)
     valid_index = np.flatnonzero(frame.valid.ravel())
     valid_labels = flat_labels[valid_index]
-    by_segment = valid_index[np.argsort(valid_labels, kind="stable")]
-    splits = np.searchsorted(np.sort(valid_labels), np.arange(1, n_segments + 2))
+    # Stable sort of the labels: numpy's radix sort for 16-bit keys, O(pixels); splits[j]: points labelled <= j.
+    by_segment = valid_index[np.argsort(valid_labels.astype(np.uint16) if n_segments < 2**16 else valid_labels, kind="stable")]
+    splits = np.cumsum(np.bincount(valid_labels, minlength=n_segments + 1))
     # Every segment has a valid point, so no group of reduceat is empty.
-    points = frame.xyz.reshape(-1, 3)[by_segment[splits[0]:]].astype(np.float64)
+    points = np.take(frame.xyz.reshape(-1, 3), by_segment[splits[0]:], axis=0).astype(np.float64)  # take: 3x faster than [...]
     starts = splits[:-1] - splits[0]
     centroids = np.add.reduceat(points, starts) / np.diff(splits)[:, None]
     lows, highs = np.minimum.reduceat(points, starts), np.maximum.reduceat(points, starts)
@@ -557,8 +623,11 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
         sid = int(segment_of_group[g])
         plane = area = rms = None
         if is_plane[g]:
+            # Fitted without the small regions absorbed into the segment; area and RMS over all its points.
             plane = np.append(group_normals[g], group_offsets[g])
-            area, rms = float(group_area[g]), float(group_rms[g])
+            own = points[starts[sid - 1]:starts[sid - 1] + splits[sid] - splits[sid - 1]]
+            rms = float(np.sqrt(np.mean((own @ plane[:3] + plane[3]) ** 2)))
+            area = float(np.sum(own[:, 2] ** 3) / (frame.intrinsics.fx * frame.intrinsics.fy * abs(plane[3])))
         rows, cols = boxes[sid - 1]
         segments.append(Segment(sid, "plane" if is_plane[g] else "object", int(pixel_count[sid]),
                                 by_segment[splits[sid - 1]:splits[sid]], mean_color[sid], plane, area,

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BASELINE_M", "DISPARITY_FOCAL_PX", "DISPARITY_STEP_PX", "RANGE_M", "axial_noise"]
+__all__ = ["BASELINE_M", "DISPARITY_FOCAL_PX", "DISPARITY_STEP_PX", "MIXED_PIXEL_STEP", "RANGE_M", "axial_noise", "reliable_depth"]
 
 #: Projector–camera baseline (m), along the camera's +x axis.
 BASELINE_M = 0.075
@@ -25,6 +25,10 @@ DISPARITY_FOCAL_PX = 575.0
 DISPARITY_STEP_PX = 1.0 / 8.0
 #: Working range (m): nearer or farther, the sensor gives no depth.
 RANGE_M = (0.4, 8.0)
+#: Relative depth step between neighbouring pixels beyond which both are taken for a depth edge's
+#: mixed pixels: 5 % of the depth, twice the disparity quantisation step at the range's far end
+#: (0.0029 z² m, 2.3 % of 8 m).
+MIXED_PIXEL_STEP = 0.05
 
 
 def axial_noise(z):
@@ -37,3 +41,26 @@ def axial_noise(z):
     (0.0012, 0.0088)
     """
     return 0.0012 + 0.0019 * (np.asarray(z) - 0.4) ** 2
+
+
+def reliable_depth(depth: np.ndarray, max_step: float = MIXED_PIXEL_STEP) -> np.ndarray:
+    """(H, W) bool: pixels with a depth that no 4-neighbour's depth differs from by more than
+    ``max_step`` × its own depth.
+
+    A depth sensor's pixels along a depth edge mix foreground and background ("flying pixels") and its
+    shadows leave holes: neither is a surface point one can trust to size or fit a region.
+    """
+    z = np.asarray(depth, dtype=np.float32)
+    reliable = np.isfinite(z)
+    z = np.where(reliable, z, np.nan)
+    limit = max_step * z
+    for axis in (0, 1):
+        step = np.abs(np.diff(z, axis=axis))
+        with np.errstate(invalid="ignore"):  # a hole beside a pixel is no step
+            jump = step > np.minimum(np.delete(limit, -1, axis=axis), np.delete(limit, 0, axis=axis))
+        lead = [slice(None)] * 2
+        lead[axis] = slice(None, -1)
+        reliable[tuple(lead)] &= ~jump
+        lead[axis] = slice(1, None)
+        reliable[tuple(lead)] &= ~jump
+    return reliable

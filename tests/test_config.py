@@ -16,14 +16,14 @@ INT_FIELDS = [name for name, f in FIELDS.items() if f.type in (int, "int")]
 FLOAT_FIELDS = [name for name, f in FIELDS.items() if f.type in (float, "float")]
 PATH_FIELDS = ["boundary_model"]
 OPTIONAL_FIELDS = ["boundary_fusion_weight", "objectness_scale"]  # None: the boundary detector's own choice
-POSITIVE = ["sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_objectness", "pcl_plane_angle",
+POSITIVE = ["sigma_d", "sigma_n", "sigma_c", "sigma_l", "min_plane_area", "min_plane_share", "min_objectness", "pcl_plane_angle",
             "normal_smoothing_size", "max_depth_change_factor", "duplicate_plane_angle", "objectness_scale"]
 
 
 def test_every_field_has_a_known_type():
     assert set(BOOL_FIELDS) | set(INT_FIELDS) | set(FLOAT_FIELDS) | set(PATH_FIELDS) | set(OPTIONAL_FIELDS) == set(FIELDS)
     assert {"depth_noise", "pcl_plane_candidates"} <= set(BOOL_FIELDS)
-    assert {"min_plane_inliers", "min_object_pixels", "max_object_pixels", "working_max_pixels"} <= set(INT_FIELDS)
+    assert {"min_plane_inliers", "min_object_pixels", "max_object_pixels", "min_segment_pixels", "working_max_pixels"} <= set(INT_FIELDS)
 
 
 def test_defaults_are_the_papers():
@@ -34,7 +34,9 @@ def test_defaults_are_the_papers():
     assert c.l_mid == 0.3
     assert c.sigma_l == 0.2
     assert c.min_plane_inliers == 5000
-    assert c.min_plane_area == 0.5  # m²
+    # ours, not the paper's 0.5 m²: a small table top, or a fifth of the view, is a plane
+    assert (c.min_plane_area, c.min_plane_share) == (0.25, 0.2)
+    assert c.min_segment_pixels == 300  # ours: no segment smaller than a pen seen from 1 m
     # the authors' released code: object size limits and the objectness floor
     assert (c.min_object_pixels, c.max_object_pixels, c.min_objectness) == (1000, 150_000, 1e-3)
     assert c.working_max_pixels == 320 * 240

@@ -200,18 +200,19 @@ def test_size_limits_give_min_objectness(scores, hierarchy):
     config = geometric_config()
     n_pixels = 320 * 240
     low, high = 1000 * n_pixels // (640 * 480), 150_000 * n_pixels // (640 * 480)  # scaled from 640×480
-    raw = GeometricBoundaryDetector.objectness_scale * objectness(hierarchy.altitudes, hierarchy.parents, config.l_mid, config.sigma_l)
+    scale = GeometricBoundaryDetector.objectness_scale
+    floor = scale * config.min_objectness  # the clamp applies to Eq. 7 before the detector's calibration
+    raw = scale * objectness(hierarchy.levels, hierarchy.parents, config.l_mid, config.sigma_l)
     small, large = scores.pixels < low, scores.pixels > high
     assert small.any() and large.any() and (~small & ~large).any()
-    assert (scores.objectness[small | large] == config.min_objectness).all()
-    np.testing.assert_array_equal(scores.objectness[~small & ~large], raw[~small & ~large])
-    assert scores.objectness[hierarchy.tree.root()] == config.min_objectness  # the whole frame is too large
-    np.testing.assert_allclose(scores.object_score,
-                               scores.moments.count * np.log(np.maximum(scores.objectness, config.min_objectness)))
+    assert (scores.objectness[small | large] == floor).all()
+    np.testing.assert_array_equal(scores.objectness[~small & ~large], np.maximum(raw, floor)[~small & ~large])
+    assert scores.objectness[hierarchy.tree.root()] == floor  # the whole frame is too large
+    np.testing.assert_allclose(scores.object_score, scores.moments.count * np.log(scores.objectness))
 
 
 def test_size_limits_follow_the_config(small_frame, small_normals, hierarchy, scores):
-    raw = objectness(hierarchy.altitudes, hierarchy.parents)
+    raw = np.maximum(objectness(hierarchy.levels, hierarchy.parents), SceneCutConfig().min_objectness)
     unlimited = score_nodes(small_frame, small_normals, hierarchy,
                             geometric_config(min_object_pixels=0, max_object_pixels=10**9, pcl_plane_candidates=False))
     np.testing.assert_array_equal(unlimited.objectness, GeometricBoundaryDetector.objectness_scale * raw)
@@ -221,9 +222,10 @@ def test_size_limits_follow_the_config(small_frame, small_normals, hierarchy, sc
     np.testing.assert_array_equal(paper.objectness, raw)
     # min_object_pixels is given at 640×480: 4000 there is 1000 pixels of this 320×240 frame.
     stricter = score_nodes(small_frame, small_normals, hierarchy, geometric_config(min_object_pixels=4000, pcl_plane_candidates=False))
-    between = (scores.pixels >= 250) & (scores.pixels < 1000) & (scores.objectness > 1e-3)
+    floor = GeometricBoundaryDetector.objectness_scale * 1e-3
+    between = (scores.pixels >= 250) & (scores.pixels < 1000) & (scores.objectness > floor)
     assert between.any()
-    assert (stricter.objectness[between] == 1e-3).all()
+    assert (stricter.objectness[between] == floor).all()
     assert (stricter.objectness[scores.pixels >= 1000] == scores.objectness[scores.pixels >= 1000]).all()
 
 

@@ -199,3 +199,61 @@ def test_single_pixel_map_enlarged():
     assert h.leaf_labels.shape == (2, 1) and (h.leaf_labels == 0).all()
     assert h.ucm().shape == (2, 1)
     assert (h.horizontal_cut(0.5) == 1).all()
+
+
+# -- small regions absorbed before the cut (SceneCutConfig.min_segment_pixels) --------------------
+
+def small_square_map():
+    """The square outline with, outside it, a 6×6 box outlined by a strong ring and, beside it across a
+    weak line, nothing: the box's inside (16 px) merges first with the ring around it."""
+    s = square_map()
+    s[2:12, 2:12] = 0.9
+    s[4:10, 4:10] = 0.0
+    return s
+
+
+def test_small_regions_are_no_leaves_of_the_tree():
+    strength = small_square_map()
+    boundary = BoundaryMap(strength, np.zeros_like(strength))
+    n_pixels = N * N
+    config = SceneCutConfig(min_segment_pixels=round(100 * 640 * 480 / n_pixels))  # 100 px of this map
+    plain = build_hierarchy(boundary, config)
+    filtered = build_hierarchy(boundary, config, valid=np.ones((N, N), dtype=bool))
+    plain_sizes = np.bincount(plain.leaf_labels.ravel())
+    sizes = np.bincount(filtered.leaf_labels.ravel())
+    assert plain_sizes.min() < 100 and (sizes >= 100).all()
+    assert filtered.n_leaves < plain.n_leaves
+    # the box's inside joins its ring, not the region beyond the ring
+    assert len(np.unique(filtered.leaf_labels[4:10, 4:10])) == 1
+    assert filtered.leaf_labels[5, 5] == filtered.leaf_labels[3, 3]
+    # the large regions are untouched: the square's two halves and the outside stay apart
+    assert len({filtered.leaf_labels[30, 20], filtered.leaf_labels[30, 40], filtered.leaf_labels[60, 60]}) == 3
+    # absorbed pixels keep their segment but not their statistics; plain watershed regions form at level 0
+    assert (filtered.scored_labels[filtered.scored_labels >= 0] == filtered.leaf_labels[filtered.scored_labels >= 0]).all()
+    assert (filtered.scored_labels == -1).any() and not (filtered.scored_labels[30, 20:40] == -1).any()
+    assert (filtered.levels[filtered.n_leaves:] == filtered.altitudes[filtered.n_leaves:]).all()
+    np.testing.assert_array_equal(plain.scored_labels, plain.leaf_labels)
+
+
+def test_regions_without_depth_are_always_absorbed():
+    strength = square_map()
+    boundary = BoundaryMap(strength, np.zeros_like(strength))
+    plain = build_hierarchy(boundary, SceneCutConfig())
+    valid = plain.leaf_labels != plain.leaf_labels[30, 20]  # the square's left half: a depth shadow, 449 px
+    h = build_hierarchy(boundary, SceneCutConfig(min_segment_pixels=1), valid=valid)
+    assert h.leaf_labels[30, 20] == h.leaf_labels[30, 40]  # joined the right half across the weak line
+    assert (h.scored_labels[~valid] == -1).all()
+
+
+def test_absorbing_everything_leaves_one_region():
+    strength = square_map()
+    h = build_hierarchy(BoundaryMap(strength, np.zeros_like(strength)), SceneCutConfig(min_segment_pixels=10**7),
+                        valid=np.ones((N, N), dtype=bool))
+    assert h.n_leaves == 1 and h.n_nodes == 1 and (h.leaf_labels == 0).all()
+    assert h.horizontal_cut(0.5).max() == 1
+
+
+def test_valid_mask_must_match_the_frame():
+    strength = square_map()
+    with pytest.raises(ValueError, match="valid must be"):
+        build_hierarchy(BoundaryMap(strength, strength), valid=np.ones((N, N + 1), dtype=bool))

@@ -15,7 +15,7 @@ import scenecut3d
 
 # What the pipeline, the boundary detectors and the writers use; none belongs at start-up.
 HEAVY = ("numpy", "scipy", "open3d", "cv2", "higra", "onnxruntime", "trimesh", "torch", "matplotlib", "PIL", "tqdm",
-         "dask", "distributed", "skimage", "h5py", "scenecut3d._native")
+         "dask", "distributed", "skimage", "h5py", "rerun", "rosbags", "scenecut3d._native")
 
 REPORT = "import sys; print(' '.join(sorted(sys.modules)))"
 
@@ -62,17 +62,17 @@ def test_import_loads_no_submodule_but_the_package(loaded):
 
 def test_help_still_prints_the_commands_and_cameras(loaded):
     help_text = "\n".join(loaded["help"][0])
-    assert "usage: scenecut3d" in help_text and "{demo,segment,batch}" in help_text
+    assert "usage: scenecut3d" in help_text and "{demo,segment,batch,fuse}" in help_text
     assert "--camera {primesense,tum_fr1,tum_fr2,tum_fr3}" in "\n".join(loaded["subcommand help"][0])
     assert loaded["version"][0] == [f"scenecut3d {scenecut3d.__version__}"]
 
 
 def test_lazy_names_resolve_and_are_listed():
-    from scenecut3d import config, frame, pipeline, segmentation
+    from scenecut3d import config, frame, fusion, pipeline, segmentation
 
     home = {"SceneCutConfig": config, "DepthScaleWarning": frame, "Frame": frame, "Intrinsics": frame,
             "as_frame": frame, "SceneCut": pipeline, "segment_pointcloud": pipeline, "Segment": segmentation,
-            "Segmentation": segmentation}
+            "Segmentation": segmentation, "fuse": fusion, "InstanceMap": fusion}
     assert set(scenecut3d.__all__) == set(home)
     for name, module in home.items():
         assert getattr(scenecut3d, name) is getattr(module, name)

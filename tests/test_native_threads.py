@@ -9,6 +9,8 @@ the native call is in progress.
 
 from __future__ import annotations
 
+import itertools
+import tempfile
 import threading
 
 import numpy as np
@@ -57,6 +59,27 @@ def inputs():
 
 N_REGIONS = (H // 16) * (W // 16)
 
+
+def grid_edge_weights(strength, orientation):
+    """float64 weights and orientations of the 4-adjacency grid edges in higra's order (mean_pb_hierarchy's input)."""
+    import higra as hg
+
+    graph = hg.get_4_adjacency_graph(strength.shape)
+    return (hg.weight_graph(graph, strength, hg.WeightFunction.mean).astype(np.float64),
+            hg.weight_graph(graph, orientation, hg.WeightFunction.source).astype(np.float64))
+
+
+_PCD_FOLDER = tempfile.TemporaryDirectory(prefix="scenecut3d-threads-")  # removed at exit
+_PCD_NAMES = itertools.count()
+
+
+def pcd_round_trip(xyz, rgb, labels, read: bool):
+    """Write the frame as a labelled PCD under a name of its own; its bytes, or PCL's reading of them."""
+    path = f"{_PCD_FOLDER.name}/{next(_PCD_NAMES)}.pcd"
+    _native.write_pcd_xyzrgbl(path, xyz, rgb, np.maximum(labels, 0).astype(np.uint32))
+    return _native.read_pcd(path)["data"] if read else np.fromfile(path, dtype=np.uint8)
+
+
 CALLS = {
     "integral_normals": lambda xyz, rgb, labels, normals: _native.integral_normals(xyz, 0.02, 10.0, "covariance"),
     "region_moments": lambda xyz, rgb, labels, normals: _native.region_moments(
@@ -70,6 +93,10 @@ CALLS = {
         np.ascontiguousarray(xyz[: H // 2, : W // 2]), np.ascontiguousarray(rgb[: H // 2, : W // 2])),
     "_euclidean_comparator_set_keeps_labels": lambda xyz, rgb, labels, normals: (
         np.array(_native._euclidean_comparator_set_keeps_labels()),),
+    "write_pcd_xyzrgbl": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=False),
+    "read_pcd": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=True),
+    "mean_pb_hierarchy": lambda xyz, rgb, labels, normals: _native.mean_pb_hierarchy(
+        *grid_edge_weights(rgb[..., 0] / 255.0, rgb[..., 1] * (np.pi / 255)), H, W),
 }
 DETERMINISTIC_PER_INPUT = {"_euclidean_comparator_set_keeps_labels"}  # takes no input
 

@@ -184,10 +184,10 @@ def test_frame_of_one_plane_is_one_plane():
 
 
 def test_frame_without_plane_is_objects_only():
-    # A sphere filling the whole view.
+    # A ball of radius 1 m filling the whole view from 0.6 m: a curved surface, however large in the image.
     v, u = np.mgrid[0:480, 0:640].astype(np.float64)
     rays = np.stack([(u - 319.5) / 525, (v - 239.5) / 525, np.ones_like(u)], -1)
-    a, b, c = (rays * rays).sum(-1), -2 * rays[..., 2] * 1.0, 1.0 - 0.9**2
+    a, b, c = (rays * rays).sum(-1), -2 * rays[..., 2] * 1.6, 1.6**2 - 1.0**2
     depth = ((-b - np.sqrt(b * b - 4 * a * c)) / (2 * a)).astype(np.float32)
     seg = check_covers(scenecut3d.segment_pointcloud((np.full((480, 640, 3), 200, np.uint8), depth)))
     assert seg.planes == [] and len(seg.objects) >= 1

@@ -160,7 +160,10 @@ class OnnxBoundaryDetector:
     providers : sequence of str, optional
         onnxruntime execution providers; default ``("CPUExecutionProvider",)``.
     threads : int, optional
-        onnxruntime intra-op threads (default: onnxruntime's choice).
+        onnxruntime intra-op threads, default 1: the pipeline keeps the other cores busy (PCL's
+        plane proposals run beside this stage, :meth:`SceneCut.stream` runs frames side by side),
+        and for a model this small a second, spinning thread doubles the CPU time of a run
+        (15 → 30 ms at 320×240) for little gain; the output does not depend on it.
 
     Examples
     --------
@@ -183,8 +186,7 @@ class OnnxBoundaryDetector:
         if not self.path.is_file():
             raise ValueError(f"boundary model {os.fspath(self.path)!r} does not exist or is not a file")
         options = ort.SessionOptions()
-        if threads is not None:
-            options.intra_op_num_threads = integer(threads, "threads", minimum=1)
+        options.intra_op_num_threads = 1 if threads is None else integer(threads, "threads", minimum=1)
         try:
             self.session = ort.InferenceSession(os.fspath(self.path), options,
                                                 providers=list(providers or ("CPUExecutionProvider",)))

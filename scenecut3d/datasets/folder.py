@@ -1,5 +1,6 @@
-"""The folder layout: colour, depth and ground-truth images side by side or in sub-folders
-(see :mod:`scenecut3d.datasets.sequences` for the layouts and the camera order)."""
+"""The folder layout: colour, depth and ground-truth images side by side or in sub-folders, or
+organized ``.pcd`` clouds (see :mod:`scenecut3d.datasets.sequences` for the layouts and the
+camera order)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import os
 from pathlib import Path
 
 from ..frame import Intrinsics, read_json_object
-from .sequences import DEFAULT_DEPTH_SCALE, FrameRef, Sequence, _Camera, _check_root, _dataset_name, _natural_key, _with_trajectory
+from .sequences import DEFAULT_DEPTH_SCALE, FrameRef, Sequence, _Camera, _check_root, _check_scale, _dataset_name, _natural_key, _with_trajectory
 
 __all__ = ["read_folder"]
 
@@ -17,6 +18,7 @@ _DEPTH_DIRS = ("depth", "depths")
 _GT_DIRS = ("gt", "labels", "instances")
 _COLOR_SUFFIXES = ("_color", "_rgb", "_colour")
 _GT_SUFFIXES = ("_labels", "_gt", "_instances")
+_CLOUD_EXTENSION = ".pcd"
 
 
 def _images(folder: Path, extensions=_IMAGE_EXTENSIONS) -> dict[str, Path]:
@@ -58,8 +60,14 @@ def _scan(root: Path) -> list[tuple[str, Path, Path, Path | None]]:
                 if color is not None:
                     frames.append((stem, color, files[name], find(stem, _GT_SUFFIXES)))
     if not frames:
+        # organized clouds, each its frame's colour and depth: <stem>.pcd with optional <stem>_labels.png
+        files = _images(root, (".png",))
+        frames = [(p.stem, p, p, next((files[p.stem + s] for s in _GT_SUFFIXES if p.stem + s in files), None))
+                  for p in sorted(root.iterdir()) if p.is_file() and p.suffix.lower() == _CLOUD_EXTENSION]
+    if not frames:
         raise ValueError(f"no frames in {os.fspath(root)!r}: expected rgb/ and depth/ sub-folders with matching file "
-                         "names, <stem>_color.png and <stem>_depth.png files, or a TUM sequence's rgb.txt and depth.txt")
+                         "names, <stem>_color.png and <stem>_depth.png files, organized <stem>.pcd clouds, or a TUM "
+                         "sequence's rgb.txt and depth.txt")
     return sorted(frames, key=lambda f: _natural_key(f[0]))
 
 
@@ -80,7 +88,12 @@ def _folder_frames(root: Path, camera: _Camera) -> list[FrameRef]:
         sidecar = root / f"{stem}.json"
         meta = read_json_object(sidecar, "sidecar") if sidecar.is_file() else {}
         intrinsics, scale = camera(meta, sidecar)
-        if intrinsics is None:
+        if color.suffix.lower() == _CLOUD_EXTENSION:
+            # a cloud's camera is fitted to its points unless one is given; its coordinates are metres
+            # unless the depth_scale argument or the sidecar says otherwise
+            sidecar_scale = meta.get("depth_scale")
+            scale = camera.depth_scale or (1.0 if sidecar_scale is None else _check_scale(sidecar_scale, os.fspath(sidecar)))
+        elif intrinsics is None:
             size = _image_size(color)
             if size is not None and size != (primesense.width, primesense.height):
                 raise ValueError(

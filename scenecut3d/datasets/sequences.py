@@ -19,7 +19,10 @@ Layouts
     ``instances/``), matched by file stem (``rgb/0001.png``, ``depth/0001.png``, ``gt/0001.png``);
   - flat: ``{stem}_color.png`` (or ``_rgb``, ``_colour``), ``{stem}_depth.png`` and optional
     ``{stem}_labels.png`` (or ``_gt``, ``_instances``), as
-    :func:`scenecut3d.synthetic.write_scene` writes them.
+    :func:`scenecut3d.synthetic.write_scene` writes them;
+  - clouds (when neither of the above has a frame): organized ``{stem}.pcd`` files
+    (:meth:`scenecut3d.Frame.from_pcd`; each frame's camera is the one given, else fitted to its
+    points; coordinates in metres unless a ``depth_scale`` is given), optional ``{stem}_labels.png``.
 
   Either layout may have per-frame ``{stem}.json`` sidecars (``write_scene``'s: ``"intrinsics"``,
   ``"depth_scale"``, ``"kinds"`` — the ground-truth instance types, ``{"1": "plane"}``), an
@@ -31,6 +34,10 @@ Layouts
 * **icl** (:func:`~scenecut3d.datasets.icl.read_icl`): the sub-folder layout with a ``trajectory.log`` (Open3D's
   camera-to-world log format) giving the pose of every frame, as Open3D's reconstruction system
   and ICL-NUIM's Open3D copies use.
+
+* **bag** (:func:`~scenecut3d.datasets.rosbag.read_bag`): a ROS 1 ``.bag`` or a ROS 2 bag folder,
+  colour and depth topics paired by header stamp, intrinsics from CameraInfo, poses from tf or a
+  pose topic (needs ``pip install 'scenecut3d[ros]'``).
 
 :func:`open_dataset` tells the layout from the files.
 
@@ -113,9 +120,11 @@ class FrameRef:
     name : str
         A name unique in the dataset, usable as a folder name (file stem or TUM timestamp).
     color, depth : Path
-    intrinsics : Intrinsics
+        The colour and depth images; for an organized ``.pcd`` cloud both are its file.
+    intrinsics : Intrinsics or None
+        None for a cloud whose camera is fitted to its points when it is read.
     depth_scale : float
-        Raw depth units per metre.
+        Raw depth units per metre (a cloud's coordinate units per metre).
     gt : Path or None
         Single-channel instance image, 0 = void.
     gt_info : Path or None
@@ -147,6 +156,8 @@ class FrameRef:
 
         Implausible depth is a :class:`~scenecut3d.DepthScaleWarning`, or a ``ValueError`` if ``strict``.
         """
+        if Path(self.depth).suffix.lower() == ".pcd":  # an organized cloud: colour and depth in one file
+            return Frame.from_pcd(self.depth, self.intrinsics, self.depth_scale, strict=strict)
         return Frame.from_files(self.color, self.depth, self.intrinsics, self.depth_scale, strict=strict)
 
     def ground_truth(self) -> np.ndarray | None:
@@ -172,7 +183,7 @@ class Sequence(list):
     Attributes
     ----------
     root : Path
-    kind : {"folder", "tum", "icl"}
+    kind : {"folder", "tum", "icl", "bag"}
     frames : list of FrameRef
         The frames, as a plain list.
     poses : (N, 4, 4) float64 or None
@@ -332,16 +343,24 @@ def read_trajectory_log(path) -> np.ndarray:
 
 
 def open_dataset(path, kind: str | None = None, *, intrinsics=None, camera: str | None = None,
-                 depth_scale: float | None = None) -> Sequence:
+                 depth_scale: float | None = None, **bag_options) -> Sequence:
     """Read a dataset folder, telling its layout from its files unless ``kind`` is given.
 
     ``rgb.txt`` + ``depth.txt`` → TUM; image subfolders with a ``trajectory.log`` → ICL-NUIM;
-    otherwise a folder of frames. ``depth_scale`` None keeps each reader's default.
+    a ``.bag`` file or a folder with ``metadata.yaml`` → a ROS bag
+    (:func:`~scenecut3d.datasets.rosbag.read_bag`, which takes the ``bag_options``: topics,
+    ``max_time_difference``); otherwise a folder of frames. ``depth_scale`` None keeps each
+    reader's default.
     """
     from .folder import _has_subfolders, read_folder
     from .icl import read_icl
+    from .rosbag import is_bag, read_bag
     from .tum import read_tum
 
+    if kind == "bag" or (kind is None and is_bag(path)):
+        return read_bag(path, intrinsics=intrinsics, camera=camera, depth_scale=depth_scale, **bag_options)
+    if bag_options:
+        raise ValueError(f"{', '.join(sorted(bag_options))}: options of ROS bags, not of a dataset folder")
     root = _check_root(path)
     if kind is None:
         if (root / "rgb.txt").is_file() and (root / "depth.txt").is_file():
@@ -352,5 +371,5 @@ def open_dataset(path, kind: str | None = None, *, intrinsics=None, camera: str 
             kind = "folder"
     readers = {"folder": read_folder, "tum": read_tum, "icl": read_icl}
     if kind not in readers:
-        raise ValueError(f"unknown dataset kind {kind!r}: expected one of {', '.join(readers)}")
+        raise ValueError(f"unknown dataset kind {kind!r}: expected one of {', '.join(readers)}, bag")
     return readers[kind](root, intrinsics=intrinsics, camera=camera, depth_scale=depth_scale)

@@ -1,0 +1,70 @@
+// higra's mean_pb_hierarchy (watershed, oriented re-weighting, average-linkage merging) called from
+// our core so that it runs with the GIL released: higra's own bindings hold it, which serialised
+// the hierarchy stage of concurrent frames (SceneCut.stream). Same header code, so the same result.
+#include "owt.hpp"
+
+#include <mutex>
+#include <stdexcept>
+
+#include "higra/image/hierarchy_mean_pb.hpp"
+
+namespace scenecut {
+
+namespace {
+template <typename Rag>
+RegionAdjacency export_rag(const Rag& rag) {
+  RegionAdjacency out;
+  out.vertex_map.assign(rag.vertex_map.begin(), rag.vertex_map.end());
+  out.edge_map.assign(rag.edge_map.begin(), rag.edge_map.end());
+  out.rag_vertices = static_cast<std::int64_t>(hg::num_vertices(rag.rag));
+  const std::size_t n_rag_edges = hg::num_edges(rag.rag);
+  out.rag_sources.resize(n_rag_edges);
+  out.rag_targets.resize(n_rag_edges);
+  for (std::size_t i = 0; i < n_rag_edges; ++i) {
+    const auto e = hg::edge_from_index(i, rag.rag);
+    out.rag_sources[i] = static_cast<std::int64_t>(hg::source(e, rag.rag));
+    out.rag_targets[i] = static_cast<std::int64_t>(hg::target(e, rag.rag));
+  }
+  return out;
+}
+
+// higra's binary partition tree keeps its Fibonacci heap's nodes in one process-wide pool that is
+// not thread-safe (structure/fibonacci_heap.hpp): concurrent calls crashed. They take turns; the
+// GIL stays released, so other threads run meanwhile.
+std::mutex heap_pool_mutex;
+// The grid graph of the last shape, under that mutex: building it costs about a fifth of the call
+// (one adjacency list per pixel), and every frame of a stream has the same shape.
+struct CachedGrid {
+  int height = 0, width = 0;
+  hg::ugraph graph;
+} cached_grid;
+
+hg::embedding_grid_2d grid(int height, int width) {
+  if (height < 1 || width < 1) throw std::invalid_argument("the grid must not be empty");
+  return hg::embedding_grid_2d({static_cast<hg::index_t>(height), static_cast<hg::index_t>(width)});
+}
+} // namespace
+
+MeanPbHierarchy mean_pb_hierarchy(int height, int width, const double* edge_weights, const double* edge_orientations) {
+  const auto embedding = grid(height, width);
+  std::lock_guard<std::mutex> lock(heap_pool_mutex);
+  if (cached_grid.height != height || cached_grid.width != width) {
+    cached_grid.graph = hg::get_4_adjacency_graph(embedding);
+    cached_grid.height = height;
+    cached_grid.width = width;
+  }
+  const auto& graph = cached_grid.graph;
+  const std::size_t n_edges = hg::num_edges(graph);
+  const std::vector<std::size_t> shape = {n_edges};
+  auto weights = xt::adapt(edge_weights, n_edges, xt::no_ownership(), shape);
+  auto orientations = xt::adapt(edge_orientations, n_edges, xt::no_ownership(), shape);
+  auto result = hg::mean_pb_hierarchy(graph, embedding, weights, orientations);
+  MeanPbHierarchy out;
+  out.rag = export_rag(result.first);
+  const auto& tree = result.second.tree;
+  out.parents.assign(tree.parents().begin(), tree.parents().end());
+  out.altitudes.assign(result.second.altitudes.begin(), result.second.altitudes.end());
+  return out;
+}
+
+} // namespace scenecut

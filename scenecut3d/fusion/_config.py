@@ -1,0 +1,82 @@
+"""FusionConfig: every parameter of the fused instance map."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from .._validate import integer, number
+
+__all__ = ["FusionConfig"]
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Parameters of :class:`~scenecut3d.fusion.InstanceMap`.
+
+    Parameters
+    ----------
+    voxel_size : float
+        TSDF voxel edge in metres (default 0.01).
+    sdf_trunc : float
+        TSDF truncation distance in metres (default 0.04, four voxels).
+    depth_max : float
+        Depth beyond this (metres) is neither integrated nor labelled (default 6; Open3D's 3 m
+        default would cut rooms).
+    min_weight : float
+        Mesh extraction keeps surface integrated with at least this weight (frames); default 2.
+    label_stride : int
+        Every ``label_stride``-th pixel in both directions is looked up in the map and votes for
+        its segment's instance (default 2: a quarter of the pixels).
+    min_points : int
+        A segment with fewer looked-up points (after the stride) neither starts an instance nor
+        votes; a map instance with fewer visible points counts as not seen (default 40).
+    match_iou : float
+        Smallest IoU between a segment and a map instance (on the looked-up pixels) for the
+        segment to take the instance's id (default 0.25).
+    cover : float
+        A segment *covers* an instance when it holds at least this share of the instance's
+        visible points; a plane segment lying this much inside a coplanar instance joins it
+        even when another segment matched it (default 0.5).
+    plane_angle_deg, plane_distance : float
+        Two planes are coplanar within this angle between their normals (degrees, default 10)
+        and this distance of each one's centroid from the other's plane (metres, default 0.05).
+    merge_frames : int
+        Two instances merge after this many frames in which one segment covered both, and more
+        such frames than frames that showed them as separate segments (default 2; 1 for coplanar planes).
+    block_count : int
+        Voxel blocks (8³ voxels) allocated up front; the grid grows beyond it, at a cost (default 4000).
+    """
+
+    voxel_size: float = 0.01
+    sdf_trunc: float = 0.04
+    depth_max: float = 6.0
+    min_weight: float = 2.0
+    label_stride: int = 2
+    min_points: int = 40
+    match_iou: float = 0.25
+    cover: float = 0.5
+    plane_angle_deg: float = 10.0
+    plane_distance: float = 0.05
+    merge_frames: int = 2
+    block_count: int = 4000
+
+    def __post_init__(self):
+        for name in ("voxel_size", "sdf_trunc", "depth_max", "plane_distance"):
+            object.__setattr__(self, name, number(getattr(self, name), name, positive=True))
+        object.__setattr__(self, "min_weight", number(self.min_weight, "min_weight", minimum=0.0))
+        for name in ("match_iou", "cover"):
+            object.__setattr__(self, name, number(getattr(self, name), name, positive=True, maximum=1.0))
+        object.__setattr__(self, "plane_angle_deg", number(self.plane_angle_deg, "plane_angle_deg", positive=True,
+                                                            maximum=90.0))
+        for name in ("label_stride", "min_points", "merge_frames", "block_count"):
+            object.__setattr__(self, name, integer(getattr(self, name), name, minimum=1))
+        if self.sdf_trunc < self.voxel_size:
+            raise ValueError(f"sdf_trunc ({self.sdf_trunc} m) must be at least voxel_size ({self.voxel_size} m)")
+
+    def replace(self, **changes) -> "FusionConfig":
+        """A copy with ``changes`` applied (checked as in the constructor)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)

@@ -1,0 +1,275 @@
+"""InstanceMap: frames integrated one by one into a TSDF map whose voxels carry instance ids."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ._associate import FrameSegments, Registry
+from ._config import FusionConfig
+from ._validate import check_pose, check_poses
+from ._voxels import VoxelMap
+
+__all__ = ["InstanceMap", "fuse"]
+
+
+class InstanceMap:
+    """A fused 3-D map of object instances and planar surfaces whose ids hold across frames.
+
+    Each frame is segmented (:class:`scenecut3d.SceneCut`) unless it is a
+    :class:`~scenecut3d.Segmentation` already, integrated into an Open3D
+    ``VoxelBlockGrid`` (TSDF + colour) at its camera-to-world pose, and its segments are
+    associated with the map's instances by their overlap with the map seen from the frame (see
+    :mod:`scenecut3d.fusion._associate`); each voxel keeps a majority vote of the instances its
+    frames gave it (:mod:`scenecut3d.fusion._voxels`).
+
+    Parameters
+    ----------
+    config : FusionConfig, optional
+    segmenter : callable, optional
+        ``segmenter(frame) -> Segmentation`` (or any object with its ``frame``, ``labels`` and
+        ``segments`` — each with ``id``, ``kind`` and camera-frame ``plane`` — attributes); by
+        default a :class:`scenecut3d.SceneCut` of ``segmentation_config``, built on first use.
+    segmentation_config : SceneCutConfig, optional
+
+    Attributes
+    ----------
+    timings : list of dict
+        Per integrated frame, seconds: ``"segmentation"`` (0 for a given Segmentation),
+        ``"fusion"`` (everything else: TSDF, look-up, association, votes) and its parts.
+
+    Examples
+    --------
+    >>> from scenecut3d.fusion import InstanceMap, FusionConfig
+    >>> from scenecut3d.synthetic import sequence
+    >>> seq = sequence(0, n_frames=2, width=160, height=120)
+    >>> fused = InstanceMap(FusionConfig(voxel_size=0.04, sdf_trunc=0.12, min_weight=1))
+    >>> for frame, pose in zip(seq.frames, seq.poses):
+    ...     labels = fused.integrate(frame, pose)
+    >>> labels.shape, len(fused.instances) > 3
+    ((120, 160), True)
+    """
+
+    def __init__(self, config: FusionConfig | None = None, segmenter=None, segmentation_config=None):
+        if config is not None and not isinstance(config, FusionConfig):
+            raise TypeError(f"config must be a FusionConfig, got {type(config).__name__}")
+        if segmenter is not None and not callable(segmenter):
+            raise TypeError(f"segmenter must be callable, got {type(segmenter).__name__}")
+        self.config = config or FusionConfig()
+        self._segmenter, self._segmentation_config = segmenter, segmentation_config
+        self._voxels = VoxelMap(self.config.voxel_size, self.config.sdf_trunc, self.config.depth_max,
+                                self.config.block_count)
+        self._registry = Registry(self.config)
+        self._frames: list = []  # per frame: (uint16 segment labels, segment id -> global id at the time, name)
+        self._shape = None
+        self._cache = None
+        self.timings: list = []
+        self.intrinsics = None
+
+    def __len__(self) -> int:
+        """Number of frames integrated."""
+        return len(self._frames)
+
+    def __repr__(self) -> str:
+        return f"InstanceMap({len(self)} frames, {len(self._registry.records)} instances, voxel {self.config.voxel_size} m)"
+
+    # -- integration ------------------------------------------------------------------------------
+    def _segment(self, frame, intrinsics, depth_scale):
+        from ..frame import as_frame
+        from ..segmentation import Segmentation
+
+        if isinstance(frame, Segmentation):
+            return frame, 0.0
+        frame = as_frame(frame, intrinsics, depth_scale)
+        if self._segmenter is None:
+            from ..pipeline import SceneCut
+
+            self._segmenter = SceneCut(self._segmentation_config)
+        start = time.perf_counter()
+        seg = self._segmenter(frame)
+        return seg, time.perf_counter() - start
+
+    def integrate(self, frame, pose, *, intrinsics=None, depth_scale: float | None = None, name: str | None = None
+                  ) -> np.ndarray:
+        """Add one frame at its camera-to-world ``pose``; returns its (H, W) int32 labels in global ids.
+
+        Parameters
+        ----------
+        frame : Frame, Segmentation, open3d RGBDImage or (color, depth)
+            Anything :func:`scenecut3d.segment_pointcloud` accepts (``intrinsics`` and
+            ``depth_scale`` apply as there), or a ready :class:`~scenecut3d.Segmentation`.
+        pose : (4, 4) array_like
+            Camera-to-world rigid transform (camera: x right, y down, z forward; metres).
+        name : str, optional
+            The frame's name in :meth:`export` (default its index, ``000012``).
+
+        Raises
+        ------
+        ValueError
+            A missing, non-finite or non-rigid pose, or a frame of another size than the first.
+        """
+        pose = check_pose(pose, f"pose of frame {len(self)}")
+        seg, seg_time = self._segment(frame, intrinsics, depth_scale)
+        start = time.perf_counter()
+        frame = seg.frame
+        if self._shape is None:
+            self._shape, self.intrinsics = frame.shape, frame.intrinsics
+        elif frame.shape != self._shape:
+            raise ValueError(f"frame {len(self)} is {frame.shape[1]}×{frame.shape[0]} but the map's frames are "
+                             f"{self._shape[1]}×{self._shape[0]}: fuse frames of one camera and size")
+        cfg = self.config
+        index = len(self._frames)
+        rotation, translation = pose[:3, :3], pose[:3, 3]
+        stride = cfg.label_stride
+        labels_s = seg.labels[::stride, ::stride].reshape(-1)
+        xyz_s = frame.xyz[::stride, ::stride].reshape(-1, 3)
+        with np.errstate(invalid="ignore"):
+            usable = (labels_s > 0) & (xyz_s[:, 2] <= cfg.depth_max)  # NaN (invalid) compares False
+        world = xyz_s[usable].astype(np.float64) @ rotation.T + translation
+        seg_of_point = labels_s[usable]
+        lap = time.perf_counter()
+
+        # the map as it was before this frame, at the frame's surface points
+        rays = world - translation
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        reach = int(np.ceil(cfg.sdf_trunc / cfg.voxel_size))
+        before, _ = self._voxels.labels_at(world, rays, reach, corners=False)
+        before = self._registry.resolve(before)
+        t_lookup = time.perf_counter() - lap
+
+        lap = time.perf_counter()
+        depth = np.nan_to_num(frame.depth, nan=0.0)
+        self._voxels.integrate(depth, frame.color, frame.intrinsics.matrix, pose)
+        t_tsdf = time.perf_counter() - lap
+
+        lap = time.perf_counter()
+        ids = np.array([s.id for s in seg.segments], np.int64)
+        lut_index = np.full(int(max(ids.max(initial=0), seg.labels.max(initial=0))) + 1, -1, np.int64)
+        lut_index[ids] = np.arange(len(ids))
+        point_segment = lut_index[seg_of_point]
+        keep = point_segment >= 0
+        planes = []
+        for s in seg.segments:
+            if s.kind == "plane" and s.plane is not None:
+                normal = rotation @ s.plane[:3]
+                planes.append(np.array([*normal, s.plane[3] - normal @ translation]))
+            else:
+                planes.append(None)
+        segments = FrameSegments(ids, [s.kind for s in seg.segments], planes, point_segment[keep], world[keep],
+                                 translation.copy())
+        assigned = self._registry.associate(index, segments, before[keep])
+        t_associate = time.perf_counter() - lap
+
+        lap = time.perf_counter()
+        self._voxels.vote(world[keep], assigned[point_segment[keep]].astype(np.int32), self._registry.root)
+        t_vote = time.perf_counter() - lap
+
+        lut = np.zeros(len(lut_index), np.int32)
+        lut[ids] = assigned
+        compact = np.uint16 if len(lut) <= 1 << 16 else np.int32  # a frame's labels are kept for labels_for
+        self._frames.append((seg.labels.astype(compact), lut, f"{index:06d}" if name is None else str(name)))
+        self._cache = None
+        fusion = time.perf_counter() - start
+        self.timings.append({"segmentation": seg_time, "fusion": fusion, "lookup": t_lookup, "tsdf": t_tsdf,
+                             "associate": t_associate, "vote": t_vote})
+        return self.labels_for(index)
+
+    # -- results --------------------------------------------------------------------------------
+    def labels_for(self, frame_index: int) -> np.ndarray:
+        """(H, W) int32 labels of an integrated frame in the map's final ids (0: no instance).
+
+        Merges made after the frame was integrated apply: the ids are the instances' current ones.
+        """
+        from .._validate import integer
+
+        frame_index = integer(frame_index, "frame_index", minimum=None)
+        if not -len(self) <= frame_index < len(self):
+            raise IndexError(f"frame_index {frame_index} out of range: {len(self)} frames integrated")
+        labels, lut, _ = self._frames[frame_index]
+        return self._registry.resolve(lut)[labels]
+
+    def frame_names(self) -> list:
+        """The name of every integrated frame, in order."""
+        return [name for *_, name in self._frames]
+
+    def _summary(self):
+        """(mesh data, instances), computed once per state of the map."""
+        if self._cache is None:
+            from ._outputs import summarise
+
+            self._cache = summarise(self)
+        return self._cache
+
+    @property
+    def instances(self) -> list:
+        """The map's instances (:class:`~scenecut3d.fusion.Instance`), by id."""
+        return self._summary()[1]
+
+    def mesh(self):
+        """The labelled TSDF mesh, a ``trimesh.Trimesh`` in world coordinates.
+
+        Vertex colours are the fused colour; ``mesh.vertex_attributes["instance"]`` (int32) is the
+        instance of every vertex (0 where no labelled voxel is near). None while the map is empty.
+        """
+        mesh = self._summary()[0]
+        return None if mesh is None else mesh.copy()
+
+    def export(self, folder) -> dict:
+        """Write the map into ``folder`` (created if needed): see :func:`scenecut3d.fusion.write_map`."""
+        from ._outputs import write_map
+
+        return write_map(self, folder)
+
+
+def fuse(frames, poses, intrinsics=None, config: FusionConfig | None = None, *, depth_scale: float | None = None,
+         segmentation_config=None, names=None) -> InstanceMap:
+    """Fuse posed RGB-D frames into one :class:`InstanceMap`.
+
+    Parameters
+    ----------
+    frames : iterable
+        :class:`~scenecut3d.Frame` objects, :class:`~scenecut3d.Segmentation` objects, or anything
+        :func:`scenecut3d.segment_pointcloud` accepts (``(color, depth)`` pairs, Open3D RGBD images),
+        all of one size.
+    poses : (N, 4, 4) array_like or sequence of (4, 4)
+        Camera-to-world rigid transforms, one per frame.
+    intrinsics : optional
+        The camera for frames that do not carry one (as :func:`~scenecut3d.segment_pointcloud`).
+    config : FusionConfig, optional
+    depth_scale : float, optional
+        For integer depth arrays, as :func:`~scenecut3d.segment_pointcloud`.
+    segmentation_config : SceneCutConfig, optional
+    names : sequence of str, optional
+        Frame names for the exported per-frame label images.
+
+    Returns
+    -------
+    InstanceMap
+
+    Raises
+    ------
+    ValueError
+        No poses, a pose count other than the frame count, a missing, non-finite or non-rigid
+        pose, frames of different sizes.
+
+    Examples
+    --------
+    >>> from scenecut3d.fusion import fuse, FusionConfig
+    >>> from scenecut3d.synthetic import sequence
+    >>> seq = sequence(0, n_frames=2, width=160, height=120)
+    >>> fused = fuse(seq.frames, seq.poses, config=FusionConfig(voxel_size=0.04, sdf_trunc=0.12, min_weight=1))
+    >>> len(fused), fused.labels_for(0).shape
+    (2, (120, 160))
+    """
+    frames = list(frames)
+    poses = check_poses(poses, len(frames))
+    if names is not None:
+        names = [str(n) for n in names]
+        if len(names) != len(frames):
+            raise ValueError(f"{len(names)} names for {len(frames)} frames")
+    fused = InstanceMap(config, segmentation_config=segmentation_config)
+    for k, (frame, pose) in enumerate(zip(frames, poses)):
+        fused.integrate(frame, pose, intrinsics=intrinsics, depth_scale=depth_scale,
+                        name=None if names is None else names[k])
+    return fused

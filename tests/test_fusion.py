@@ -1,0 +1,265 @@
+"""The fused instance map (scenecut3d.fusion) and the generated camera paths it is measured on.
+
+Small frames (160×120), four-frame paths and coarse voxels keep these fast; the association is
+tested with the real pipeline and with the sequence's exact instance images as the segmentation
+(an oracle segmenter), which isolates the map's part: ids, births, merges, votes and outputs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+from scenecut3d import Frame, SceneCut
+from scenecut3d.evaluation import swapped_segmentation_covering
+from scenecut3d.fusion import FusionConfig, InstanceMap, fuse, render
+from scenecut3d.synthetic import generate_scene, sequence
+
+SIZE = (160, 120)
+CONFIG = FusionConfig(voxel_size=0.03, sdf_trunc=0.09, min_weight=1, label_stride=1)
+
+
+@pytest.fixture(scope="module")
+def seq():
+    return sequence(0, n_frames=4, width=SIZE[0], height=SIZE[1])
+
+
+def oracle(seq, split=None):
+    """A segmenter giving each frame its exact instance image (``split``: {frame index: instance id}
+    cut in two halves by image column in that frame), as a duck-typed Segmentation."""
+    by_frame = {}
+
+    def segment(frame):
+        k = by_frame[id(frame)]
+        scene = seq.scenes[k]
+        labels = scene.instances.copy()
+        if split and k in split:
+            rows, cols = np.nonzero(labels == split[k])
+            right = cols > np.median(cols)
+            labels[rows[right], cols[right]] = labels.max() + 1
+        segments = []
+        for i in np.unique(labels[labels > 0]):
+            plane = scene.planes.get(int(i))
+            segments.append(SimpleNamespace(id=int(i), kind="plane" if plane is not None else "object", plane=plane))
+        return SimpleNamespace(frame=frame, labels=labels, segments=segments)
+
+    frames = []
+    for k, scene in enumerate(seq.scenes):
+        frame = scene.frame()
+        by_frame[id(frame)] = k
+        frames.append(frame)
+    return segment, frames
+
+
+def fuse_oracle(seq, split=None):
+    segment, frames = oracle(seq, split)
+    fused = InstanceMap(CONFIG, segmenter=segment)
+    for frame, pose in zip(frames, seq.poses):
+        fused.integrate(frame, pose)
+    return fused
+
+
+def majority_ids(fused, seq, name):
+    """The id most pixels of the true instance ``name`` carry, in every frame that shows it."""
+    t = next(i for i, n in seq.names.items() if n == name)
+    out = []
+    for k, scene in enumerate(seq.scenes):
+        ids = fused.labels_for(k)[scene.instances == t]
+        ids = ids[ids > 0]
+        if len(ids) >= 20:
+            out.append(int(np.bincount(ids).argmax()))
+    return out
+
+
+@pytest.fixture(scope="module")
+def fused_scenecut(seq):
+    return fuse(seq.frames, seq.poses, config=CONFIG)
+
+
+def test_sequence_ids_and_poses_hold_across_frames(seq):
+    first = generate_scene(0, *SIZE)
+    np.testing.assert_allclose(seq.scenes[0].pose, first.pose)
+    np.testing.assert_array_equal(seq.scenes[0].color, first.color)
+    assert not np.allclose(seq.scenes[1].pose, seq.scenes[0].pose)
+    # every frame's clean depth, back-projected through its pose, lands on the surface of its own instance
+    for scene in seq.scenes:
+        frame = Frame.from_arrays(scene.color, scene.clean_depth, scene.intrinsics, depth_scale=1.0)
+        valid = frame.valid & (scene.instances > 0)
+        world = frame.xyz[valid].astype(np.float64) @ scene.pose[:3, :3].T + scene.pose[:3, 3]
+        assert np.mean(seq.instances_at(world) == scene.instances[valid]) > 0.995
+        assert {seq.names[i] for i in np.unique(scene.instances) if i} == set(scene.names.values())
+        for i, plane in scene.planes.items():
+            assert seq.kinds[i] == "plane"
+
+
+def test_exact_segments_give_one_id_per_instance(seq):
+    fused = fuse_oracle(seq)
+    for name in ("floor", "table_top", "wall_1", "box_1"):
+        ids = majority_ids(fused, seq, name)
+        assert len(ids) == len(seq.scenes) and len(set(ids)) == 1, (name, ids)
+    mesh = fused.mesh()
+    truth = seq.instances_at(mesh.vertices)
+    covering = swapped_segmentation_covering(mesh.vertex_attributes["instance"][None], truth[None])
+    assert covering > 0.9
+    kinds = {i.id: i.kind for i in fused.instances}
+    assert kinds[majority_ids(fused, seq, "floor")[0]] == "plane"
+    assert kinds[majority_ids(fused, seq, "box_1")[0]] == "object"
+
+
+def test_fragments_merge_and_earlier_frames_follow(seq):
+    box = next(i for i, n in seq.names.items() if n == "table_top")
+    fused = fuse_oracle(seq, split={0: box})
+    first = fused.labels_for(0)[seq.scenes[0].instances == box]
+    # frame 0 saw two segments; the later frames showed one surface, and the map merged them
+    assert len(np.unique(first[first > 0])) == 1
+    assert len(set(majority_ids(fused, seq, "table_top"))) == 1
+
+
+def test_real_pipeline_keeps_the_large_surfaces(seq, fused_scenecut):
+    fused = fused_scenecut
+    assert len(fused) == 4 and all(t["segmentation"] > 0 and t["fusion"] > 0 for t in fused.timings)
+    ids = majority_ids(fused, seq, "wall_1")
+    assert len(ids) == 4 and len(set(ids)) == 1, ids
+    # the floor pixels the pipeline calls plane carry one id in every frame (how much of the floor
+    # it calls an object, with the table's legs, varies from frame to frame)
+    cut, floor_ids = SceneCut(), []
+    floor_label = next(i for i, n in seq.names.items() if n == "floor")
+    for k, frame in enumerate(seq.frames):
+        on_plane = (seq.scenes[k].instances == floor_label) & (cut(frame).kind_image() == 1)
+        floor_ids.append(int(np.bincount(fused.labels_for(k)[on_plane]).argmax()))
+    assert len(set(floor_ids)) == 1, floor_ids
+    floor = next(i for i in fused.instances if i.id == floor_ids[0])
+    assert floor.kind == "plane" and floor.voxel_count > 100
+    # the room's floor is z = 0 in the generator's world frame
+    assert abs(abs(floor.plane[2]) - 1) < 0.02 and abs(floor.plane[3]) < 0.03
+    assert abs(floor.centroid[2]) < 0.03 and floor.bounds[0, 2] > -0.05
+    mesh = fused.mesh()
+    covering = swapped_segmentation_covering(mesh.vertex_attributes["instance"][None],
+                                             seq.instances_at(mesh.vertices)[None])
+    assert covering > 0.6
+
+
+def test_given_segmentations_are_not_segmented_again(seq):
+    cut = SceneCut()
+    segs = [cut(frame) for frame in seq.frames[:2]]
+    fused = fuse(segs, seq.poses[:2], config=CONFIG)
+    assert [t["segmentation"] for t in fused.timings] == [0.0, 0.0]
+    labels = fused.labels_for(1)
+    assert labels.shape == SIZE[::-1] and labels.dtype == np.int32
+    # each segment of the frame maps to one id
+    for s in segs[1].segments:
+        assert len(np.unique(labels[segs[1].labels == s.id])) == 1
+
+
+def test_export_files(fused_scenecut, tmp_path):
+    old = os.umask(0o022)
+    try:
+        paths = fused_scenecut.export(tmp_path / "out")
+    finally:
+        os.umask(old)
+    out = tmp_path / "out"
+    assert {p.name for p in out.iterdir()} == {"mesh.ply", "scene.glb", "instances.json", "labels"}
+    assert not [p for p in out.rglob(".*")]  # no temporary file left
+    assert (paths["instances"].stat().st_mode & 0o777) == 0o644
+    summary = json.loads(paths["instances"].read_text())
+    ids = {e["id"] for e in summary["instances"]}
+    entry = summary["instances"][0]
+    assert {"id", "kind", "frames_seen", "voxel_count", "centroid", "aabb", "oriented_box", "plane"} <= set(entry)
+    assert summary["frames"] == ["000000", "000001", "000002", "000003"]
+
+    ply = trimesh.load(paths["mesh"], process=False)
+    instance = ply.metadata["_ply_raw"]["vertex"]["data"]["instance"]
+    assert len(instance) == len(ply.vertices) and set(np.unique(instance)) - {0} <= ids
+    np.testing.assert_array_equal(instance, fused_scenecut.mesh().vertex_attributes["instance"])
+
+    glb = trimesh.load(paths["glb"])
+    names = set(glb.geometry)
+    planes = [i for i in fused_scenecut.instances if i.kind == "plane" and i.vertex_count > 10]
+    assert {f"plane_{i.id:03d}" for i in planes} <= names
+    biggest = max(planes, key=lambda i: i.voxel_count)
+    flat = glb.geometry[f"plane_{biggest.id:03d}"].vertices
+    assert np.abs(flat @ biggest.plane[:3] + biggest.plane[3]).max() < 1e-6  # planes are their fitted plane
+
+    for k, name in enumerate(summary["frames"]):
+        image = np.asarray(Image.open(out / "labels" / f"{name}.png"))
+        assert image.dtype == np.uint16
+        np.testing.assert_array_equal(image, fused_scenecut.labels_for(k))
+
+
+def test_render_and_repr(fused_scenecut):
+    image = render(fused_scenecut, width=80, height=60)
+    assert image.shape == (60, 80, 3) and image.dtype == np.uint8
+    assert (image != 255).any(axis=2).mean() > 0.2  # the room fills part of the view
+    assert "4 frames" in repr(fused_scenecut)
+
+
+@pytest.mark.parametrize("poses, needle", [
+    (lambda p: p[:3], "3 poses for 4 frames"),
+    (lambda p: [p[0], None, p[2], p[3]], "pose 1 is missing"),
+    (lambda p: np.where(np.arange(4)[:, None, None] == 2, np.nan, p), "pose 2 has NaN"),
+    (lambda p: p * np.where(np.arange(4)[:, None, None] == 3, 1.5, 1.0), "pose 3 is not a rigid transform"),
+    (lambda p: p[:, :3], "pose 0 must be a 4×4 matrix"),
+    (lambda p: None, "no poses given"),
+])
+def test_bad_poses(seq, poses, needle):
+    with pytest.raises(ValueError, match=needle):
+        fuse(seq.frames, poses(seq.poses.copy()), config=CONFIG)
+
+
+def test_frames_of_different_sizes(seq):
+    fused = InstanceMap(CONFIG)
+    fused.integrate(seq.frames[0], seq.poses[0])
+    other = generate_scene(1, 80, 60).frame()
+    with pytest.raises(ValueError, match="80×60 but the map's frames are 160×120"):
+        fused.integrate(other, seq.poses[1])
+    with pytest.raises(IndexError):
+        fused.labels_for(3)
+    with pytest.raises(TypeError, match="config must be a FusionConfig"):
+        InstanceMap({"voxel_size": 0.01})
+    with pytest.raises(ValueError, match="sdf_trunc"):
+        FusionConfig(voxel_size=0.05, sdf_trunc=0.01)
+
+
+def write_icl(seq, root, with_trajectory=True):
+    (root / "rgb").mkdir(parents=True)
+    (root / "depth").mkdir()
+    lines = []
+    for k, scene in enumerate(seq.scenes):
+        Image.fromarray(scene.color).save(root / "rgb" / f"{k:04d}.png")
+        Image.fromarray(np.round(scene.depth * 1000).astype(np.uint16)).save(root / "depth" / f"{k:04d}.png")
+        lines += [f"{k} {k} {k + 1}"] + [" ".join(f"{v:.9f}" for v in row) for row in scene.pose]
+    (root / "intrinsics.json").write_text(json.dumps(seq.scenes[0].intrinsics.to_dict()))
+    if with_trajectory:
+        (root / "trajectory.log").write_text("\n".join(lines) + "\n")
+
+
+def test_cli_fuse(seq, tmp_path, capsys):
+    from scenecut3d.cli import main
+
+    write_icl(seq, tmp_path / "icl")
+    out = tmp_path / "out"
+    assert main(["fuse", str(tmp_path / "icl"), "-o", str(out), "--voxel", "0.03", "--max-frames", "3"]) == 0
+    assert "3 frames fused" in capsys.readouterr().out
+    summary = json.loads((out / "instances.json").read_text())
+    assert summary["frames"] == ["0000", "0001", "0002"] and summary["n_planes"] >= 2
+    assert len(list((out / "labels").iterdir())) == 3
+
+    write_icl(seq, tmp_path / "flat", with_trajectory=False)
+    assert main(["fuse", str(tmp_path / "flat"), "-o", str(tmp_path / "out2")]) == 2
+    assert "have no pose" in capsys.readouterr().err
+    assert not (tmp_path / "out2").exists()
+
+
+def test_nothing_within_range_gives_an_empty_map(seq, tmp_path):
+    fused = InstanceMap(CONFIG.replace(depth_max=0.3))  # every surface of the room is farther
+    assert fused.integrate(seq.frames[0], seq.poses[0]).max() == 0
+    assert fused.instances == [] and fused.mesh() is None
+    with pytest.raises(ValueError, match="no surface"):
+        fused.export(tmp_path / "out")
+    assert not (tmp_path / "out").exists()

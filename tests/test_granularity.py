@@ -1,0 +1,153 @@
+"""Granularity: SceneCutConfig.min_segment_pixels, reliable depth, and plane size relative to the view."""
+
+import numpy as np
+import pytest
+
+from scenecut3d import SceneCut, SceneCutConfig
+from scenecut3d.energies import _pixel_sums, flat_enough, image_spread, large_enough_plane
+from scenecut3d.geometry import region_moments
+from scenecut3d.frame import Frame, Intrinsics
+from scenecut3d.sensor import MIXED_PIXEL_STEP, reliable_depth
+from scenecut3d.synthetic import default_scene, generate_scene
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return [default_scene(), generate_scene(1)]
+
+
+@pytest.mark.parametrize("min_pixels", [300, 1200])
+def test_no_segment_has_fewer_reliable_points_than_the_granularity(scenes, min_pixels):
+    for scene in scenes:
+        frame = scene.frame()
+        seg = SceneCut(SceneCutConfig(min_segment_pixels=min_pixels))(frame)
+        reliable = reliable_depth(frame.depth)
+        counts = np.bincount(seg.labels[reliable], minlength=len(seg) + 1)
+        assert (counts[1:] >= min_pixels).all(), sorted(counts[1:])[:5]
+        assert all(s.point_count > 0 for s in seg.segments)
+
+
+def test_finer_granularity_gives_more_segments_and_keeps_small_ones(scenes):
+    frame = scenes[0].frame()
+    fine = SceneCut(SceneCutConfig(min_segment_pixels=0))(frame)
+    default = SceneCut()(frame)
+    coarse = SceneCut(SceneCutConfig(min_segment_pixels=3000))(frame)
+    assert len(fine) > len(default) > len(coarse)
+    assert min(s.pixel_count for s in fine.segments) < 300
+
+
+def test_granularity_is_given_at_640x480_and_scales_with_the_frame(scenes):
+    frame = scenes[0].frame().reduced(2)  # 320×240: 1200 at 640×480 is 300 here
+    seg = SceneCut(SceneCutConfig(min_segment_pixels=1200))(frame)
+    counts = np.bincount(seg.labels[reliable_depth(frame.depth)], minlength=len(seg) + 1)
+    assert (counts[1:] >= 300).all()
+
+
+def test_reliable_depth_drops_holes_and_both_sides_of_a_depth_edge():
+    depth = np.full((6, 8), 2.0, dtype=np.float32)
+    depth[:, 4:] = 3.0  # a 1 m step: the mixed pixels are columns 3 and 4
+    depth[0, 0] = np.nan
+    depth[5, 1] = 0.0 + np.inf
+    depth[2, 6] = 3.0 * (1 + MIXED_PIXEL_STEP / 2)  # sensor noise, not an edge
+    reliable = reliable_depth(depth)
+    expected = np.ones_like(reliable)
+    expected[:, 3:5] = False
+    expected[0, 0] = expected[5, 1] = False
+    np.testing.assert_array_equal(reliable, expected)
+    assert reliable_depth(np.full((1, 1), 1.0, dtype=np.float32)).all()
+
+
+def _frame_with_regions(depth, labels):
+    h, w = depth.shape
+    intrinsics = Intrinsics(w, h, 525.0 * w / 640, 525.0 * w / 640, (w - 1) / 2, (h - 1) / 2)
+    frame = Frame.from_arrays(np.zeros(depth.shape + (3,), np.uint8), depth, intrinsics)
+    n = int(labels.max()) + 1
+    normals = np.full(depth.shape + (3,), np.nan, np.float32)
+    moments = region_moments(frame.xyz, normals, np.zeros(depth.shape + (3,), np.float32), labels, n)
+    return frame, moments, _pixel_sums(labels, n, frame)
+
+
+def test_image_spread_measures_a_rectangle_however_much_of_it_is_hidden():
+    depth = np.full((480, 640), 1.0, dtype=np.float32)
+    labels = np.full((480, 640), -1, dtype=np.int32)
+    labels[100:300, 100:400] = 0  # a 200 × 300 px rectangle at 1 m: 0.145 m², 0.195 of the image
+    labels[100:300:2, 100:400] = 1  # the same outline, every second row hidden
+    frame, moments, sums = _frame_with_regions(depth, labels)
+    np.testing.assert_allclose(image_spread(moments.count, sums[:, 1:], frame.shape)[:2], 200 * 300 / (480 * 640), rtol=0.02)
+
+
+def test_a_surface_spanning_the_view_is_large_enough_to_be_a_plane():
+    depth = np.full((480, 640), 1.0, dtype=np.float32)
+    labels = np.full((480, 640), -1, dtype=np.int32)
+    labels[:, :] = 3
+    labels[0:240, 0:320] = 0     # a quarter of the view (0.28 m² at 1 m)
+    labels[300:340, 400:640] = 1  # 9600 points, 0.035 m², 3 % of the view: an object
+    labels[400:480:8, 0:640] = 2  # 6400 points scattered over 80 rows: spans 17 % of the view
+    frame, moments, sums = _frame_with_regions(depth, labels)
+    area = moments.count / 525.0**2
+    config = SceneCutConfig()
+    ok = large_enough_plane(moments, area, sums[:, 1:], frame, config)
+    np.testing.assert_array_equal(ok[:3], [True, False, False])
+    np.testing.assert_array_equal(large_enough_plane(moments, area, sums[:, 1:], frame, config.replace(min_plane_share=0.15))[:3],
+                                  [True, False, True])
+    strict = config.replace(min_plane_share=1.0, min_plane_area=0.5)
+    np.testing.assert_array_equal(large_enough_plane(moments, area, sums[:, 1:], frame, strict)[:3], [False, False, False])
+    few = config.replace(min_plane_inliers=20000)
+    np.testing.assert_array_equal(large_enough_plane(moments, area, sums[:, 1:], frame, few)[:3], [True, False, False])
+
+
+def test_a_close_table_top_is_a_plane():
+    """A table seen from 0.6 m fills the view but is far below the paper's 0.5 m²."""
+    scene = default_scene()
+    frame = scene.frame()
+    z = frame.depth
+    h, w = z.shape
+    # a horizontal plane 0.4 m below the camera, 0.45 m² visible, no objects
+    intr = frame.intrinsics
+    v = np.arange(h)[:, None].repeat(w, 1)
+    ray_y = (v - intr.cy) / intr.fy
+    with np.errstate(divide="ignore"):
+        depth = np.where(ray_y > 0.05, 0.4 / ray_y, np.nan).astype(np.float32)
+    depth[depth > 1.2] = np.nan
+    depth[:40] = 3.0  # and a strip of wall far behind it
+    color = np.full((h, w, 3), 150, np.uint8)
+    table = Frame.from_arrays(color, depth, intr)
+    seg = SceneCut()(table)
+    table_pixels = np.isfinite(depth) & (depth < 2)
+    assert seg.planes and max(abs(s.plane[1]) for s in seg.planes) > 0.99  # a horizontal plane
+    table_plane = next(s for s in seg.planes if abs(s.plane[1]) > 0.99)
+    assert table_plane.area < 0.5
+    assert (seg.labels[table_pixels] == table_plane.id).mean() > 0.95
+    paper = SceneCut(SceneCutConfig(min_plane_area=0.5, min_plane_share=1.0))(table)
+    assert not any(abs(s.plane[1]) > 0.99 for s in paper.planes)
+
+
+def test_cli_granularity_options(tmp_path, capsys):
+    import json
+
+    from scenecut3d.cli import main
+
+    counts = {}
+    for n in (0, 2000):
+        out = tmp_path / f"demo{n}"
+        assert main(["demo", "-o", str(out), "--min-segment-pixels", str(n), "--min-plane-area", "0.3"]) == 0
+        summary = json.loads((out / "segments.json").read_text())
+        assert summary["config"]["min_segment_pixels"] == n and summary["config"]["min_plane_area"] == 0.3
+        counts[n] = len(summary["segments"])
+    assert counts[0] > counts[2000]
+    assert main(["demo", "-o", str(tmp_path / "bad"), "--min-plane-share", "0"]) == 2
+    assert "--min-plane-share must be positive" in capsys.readouterr().err
+
+
+def test_flat_enough_follows_the_sensor_noise_at_the_surface_depth():
+    rng = np.random.default_rng(0)
+    depth = np.full((240, 320), 1.0, dtype=np.float32)
+    depth[:, :160] += rng.normal(0, 0.005, (240, 160)).astype(np.float32)  # a plane with 5 mm noise
+    u = np.arange(160, 320)
+    depth[:, 160:] = 1.0 + 0.25 * ((u - 240) / 80.0) ** 2  # a bent sheet: 25 cm sag over 0.3 m
+    labels = np.zeros((240, 320), dtype=np.int32)
+    labels[:, 160:] = 1
+    frame, moments, _ = _frame_with_regions(depth, labels)
+    _, _, rms = moments.fit_planes()
+    np.testing.assert_array_equal(flat_enough(moments, rms, SceneCutConfig()), [True, False])
+    assert flat_enough(moments, rms, SceneCutConfig(max_plane_rms=1.0)).all()
