@@ -25,6 +25,7 @@ import open3d as o3d
 import pytest
 from PIL import Image
 
+from _sequences import depth_png, write_icl
 from scenecut3d.batch import SUMMARY_FILE, segment_dataset, segment_frame
 from scenecut3d.datasets import CAMERAS, open_dataset, read_folder, read_icl, read_tum
 from scenecut3d.datasets import FrameRef, Sequence, associate, read_trajectory_log
@@ -41,10 +42,6 @@ def assert_depth(frame, scene, atol):
     valid = scene.depth > 0
     np.testing.assert_array_equal(frame.valid, valid)
     np.testing.assert_allclose(frame.depth[valid], scene.depth[valid], atol=atol)
-
-
-def depth_png(scene, scale):
-    return np.clip(np.round(np.nan_to_num(scene.depth.astype(np.float64)) * scale), 0, 65535).astype(np.uint16)
 
 
 def rotation(angle, axis):
@@ -82,31 +79,13 @@ def test_folder_intrinsics_override_sidecars(tmp_path, small_scene):
     assert read_folder(tmp_path)[0].frame().intrinsics == small_scene.intrinsics
 
 
-def write_icl(root: Path, scene, poses, color_ext=".jpg"):
-    (root / "rgb").mkdir(parents=True)
-    (root / "depth").mkdir()
-    for k in range(len(poses)):
-        Image.fromarray(scene.color).save(root / "rgb" / f"{k:05d}{color_ext}")
-        Image.fromarray(depth_png(scene, 1000)).save(root / "depth" / f"{k:05d}.png")
-    (root / "intrinsics.json").write_text(json.dumps(scene.intrinsics.to_dict()))
-    trajectory = o3d.camera.PinholeCameraTrajectory()
-    parameters = []
-    for pose in poses:
-        p = o3d.camera.PinholeCameraParameters()
-        p.intrinsic = scene.intrinsics.to_open3d()
-        p.extrinsic = np.linalg.inv(pose)
-        parameters.append(p)
-    trajectory.parameters = parameters
-    assert o3d.io.write_pinhole_camera_trajectory(str(root / "trajectory.log"), trajectory)
-
-
 def test_icl_folder_with_an_open3d_trajectory(tmp_path, small_scene):
     poses = []
     for k in range(3):
         pose = np.eye(4)
         pose[:3, :3], pose[:3, 3] = rotation(0.1 * k, [0, 1, 0.2]), [0.1 * k, -0.05 * k, 0.02]
         poses.append(pose)
-    write_icl(tmp_path, small_scene, poses)
+    write_icl(tmp_path, [small_scene] * len(poses), poses, color_ext=".jpg")
     np.testing.assert_allclose(read_trajectory_log(tmp_path / "trajectory.log"), poses, atol=1e-6)
     seq = open_dataset(tmp_path)
     assert seq.kind == "icl" and [f.name for f in seq] == ["00000", "00001", "00002"]

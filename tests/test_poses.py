@@ -11,22 +11,18 @@ import dataclasses
 import json
 
 import numpy as np
-import open3d as o3d
 import pytest
 import trimesh
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
+from _sequences import depth_png, write_icl
 from scenecut3d.batch import segment_dataset
 from scenecut3d.cli import main
 from scenecut3d.datasets import open_dataset
 from scenecut3d.export import pose_to_dict, write_outputs
 
 CAMERA_TO_GLTF = np.diag([1.0, -1.0, -1.0, 1.0])
-
-
-def depth_png(scene, scale):
-    return np.clip(np.round(np.nan_to_num(scene.depth.astype(np.float64)) * scale), 0, 65535).astype(np.uint16)
 
 
 def mirrored(scene):
@@ -73,19 +69,7 @@ def tum(tmp_path_factory, scenes):
 def icl(tmp_path_factory, scenes):
     """An ICL-NUIM / Open3D folder of the two scenes with a trajectory.log written by Open3D."""
     root = tmp_path_factory.mktemp("icl")
-    (root / "rgb").mkdir()
-    (root / "depth").mkdir()
-    trajectory, parameters = o3d.camera.PinholeCameraTrajectory(), []
-    for k, (scene, pose) in enumerate(zip(scenes, POSES)):
-        Image.fromarray(scene.color).save(root / "rgb" / f"{k:05d}.png")
-        Image.fromarray(depth_png(scene, 1000)).save(root / "depth" / f"{k:05d}.png")
-        p = o3d.camera.PinholeCameraParameters()
-        p.intrinsic = scene.intrinsics.to_open3d()
-        p.extrinsic = np.linalg.inv(pose)
-        parameters.append(p)
-    trajectory.parameters = parameters
-    assert o3d.io.write_pinhole_camera_trajectory(str(root / "trajectory.log"), trajectory)
-    (root / "intrinsics.json").write_text(json.dumps(scenes[0].intrinsics.to_dict()))
+    write_icl(root, scenes, POSES)
     return root
 
 

@@ -22,6 +22,7 @@ from PIL import Image
 rr = pytest.importorskip("rerun", reason="needs rerun-sdk: pip install 'scenecut3d[viz]'")
 from rerun.chunk import RrdReader  # noqa: E402
 
+from _sequences import write_icl  # noqa: E402
 from scenecut3d import SceneCut  # noqa: E402
 from scenecut3d.batch import segment_dataset  # noqa: E402
 from scenecut3d.cli import main  # noqa: E402
@@ -119,26 +120,6 @@ def poses(n):
         pose[:3, :3], pose[:3, 3] = rotation(0.2 * k + 0.1, [0.3, 1, 0.1]), [0.5 * k, -0.1 * k, 1.0 + 0.05 * k]
         out.append(pose)
     return out
-
-
-def write_icl(root: Path, scenes, trajectory_poses):
-    """An ICL-NUIM / Open3D folder: rgb/, depth/ (mm), intrinsics.json and Open3D's trajectory.log."""
-    (root / "rgb").mkdir(parents=True)
-    (root / "depth").mkdir()
-    for k, scene in enumerate(scenes):
-        Image.fromarray(scene.color).save(root / "rgb" / f"{k:05d}.png")
-        depth = np.round(np.nan_to_num(scene.depth, nan=0.0) * 1000).astype(np.uint16)
-        Image.fromarray(depth).save(root / "depth" / f"{k:05d}.png")
-    (root / "intrinsics.json").write_text(json.dumps(scenes[0].intrinsics.to_dict()))
-    trajectory = o3d.camera.PinholeCameraTrajectory()
-    parameters = []
-    for pose in trajectory_poses:
-        p = o3d.camera.PinholeCameraParameters()
-        p.intrinsic = scenes[0].intrinsics.to_open3d()
-        p.extrinsic = np.linalg.inv(pose)
-        parameters.append(p)
-    trajectory.parameters = parameters
-    assert o3d.io.write_pinhole_camera_trajectory(str(root / "trajectory.log"), trajectory)
 
 
 def check_frame(entities: dict, index: int, frame, labels: np.ndarray, segments: list, point_counts: dict):
