@@ -251,6 +251,14 @@ def _add_depth_checks(parser, default: str) -> None:
                              "under 5%% valid pixels) instead of warning")
 
 
+def _add_dataset(parser, what: str, kinds: list) -> None:
+    """The dataset, the output folder, the layout and the camera of ``batch`` and ``fuse``."""
+    parser.add_argument("dataset", type=Path, help=what)
+    parser.add_argument("-o", "--output", type=Path, required=True, help="output folder")
+    parser.add_argument("--kind", choices=kinds, default="auto", help="dataset layout (default: told from its files)")
+    _add_camera(parser, required=False)
+
+
 def _add_granularity(parser) -> None:
     from .config import SceneCutConfig
 
@@ -325,11 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "into OUT/<frame id>/. Frames whose segments.json exists are skipped; a frame that fails is "
                     "reported and the batch goes on; OUT/batch_summary.json lists every frame's outcome.",
         epilog=_EXIT_CODES)
-    batch.add_argument("dataset", type=Path, help="dataset folder, ROS 1 .bag file or ROS 2 bag folder")
-    batch.add_argument("-o", "--output", type=Path, required=True, help="output folder")
-    batch.add_argument("--kind", choices=["auto", "folder", "tum", "icl", "bag"], default="auto",
-                       help="dataset layout (default: told from its files)")
-    _add_camera(batch, required=False)
+    _add_dataset(batch, "dataset folder, ROS 1 .bag file or ROS 2 bag folder", ["auto", "folder", "tum", "icl", "bag"])
     _add_depth_checks(batch, "each frame's sidecar's depth_scale, else the intrinsics file's, else the camera's, "
                              "else 5000 for a TUM sequence and 1000 otherwise")
     batch.add_argument("--workers", type=int,
@@ -363,11 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "across frames: OUT/mesh.ply (per-vertex instance id and colour), OUT/scene.glb (one node per "
                     "instance), OUT/instances.json and OUT/labels/<frame>.png (every frame in the map's ids).",
         epilog=_EXIT_CODES)
-    fuse.add_argument("dataset", type=Path, help="sequence folder with poses")
-    fuse.add_argument("-o", "--output", type=Path, required=True, help="output folder")
-    fuse.add_argument("--kind", choices=["auto", "folder", "tum", "icl"], default="auto",
-                      help="dataset layout (default: told from its files)")
-    _add_camera(fuse, required=False)
+    _add_dataset(fuse, "sequence folder with poses", ["auto", "folder", "tum", "icl"])
     _add_depth_checks(fuse, "as for batch")
     fuse.add_argument("--stride", type=int, default=1, help="fuse every STRIDE-th posed frame (default 1)")
     fuse.add_argument("--max-frames", type=int, help="fuse at most N frames (after --stride)")
@@ -377,6 +377,7 @@ def build_parser() -> argparse.ArgumentParser:
     fuse.add_argument("--depth-max", type=float, default=6.0, help="ignore depth beyond this, metres (default %(default)s)")
     fuse.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
     _add_boundary_model(fuse)
+    _add_granularity(fuse)
     fuse.set_defaults(run=_fuse)
     return parser
 
