@@ -38,13 +38,15 @@ class SceneCutConfig:
         A node becomes a plane candidate only with at least this many valid points. Paper: 5000,
         stated for 640×480 frames; scaled by ``H·W / 640·480`` for other sizes (see :meth:`scaled`).
     min_plane_area : float
-        Smallest plane, in m² (area on the plane, from the pixels' footprints), unless it covers
-        ``min_plane_share`` of the view. Paper: 0.5; ours: 0.25, a small table top (0.5 m × 0.5 m),
+        Smallest plane, in m² (area on the plane, from the pixels' footprints), unless it spans
+        ``min_plane_share`` of the image. Paper: 0.5; ours: 0.25, a small table top (0.5 m × 0.5 m),
         which the paper's value reported as an object.
     min_plane_share : float
-        A surface that covers at least this share of the frame's valid pixels is large enough to be
-        a plane whatever its area: plane size relative to what the camera sees, so that a table seen
-        from 0.5 m, a few tenths of a square metre, is a plane. Ours: 0.2.
+        A surface whose pixels span at least this share of the image (the area of the rectangle of
+        the same pixel-coordinate covariance, :func:`~scenecut3d.energies.image_spread`) is large
+        enough to be a plane whatever its area: plane size relative to what the camera sees, so that
+        a table seen from 0.5 m between the objects on it, a few tenths of a square metre, is a
+        plane. Ours: 0.2.
     color_spread : float
         The colour scale of each plane is ``max(σc, color_spread · s_p)``, ``s_p`` the standard
         deviation of the plane's colour, so textured surfaces (wood, carpet) are not shattered.
