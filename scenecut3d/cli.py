@@ -64,7 +64,10 @@ def _config(args):
     try:
         return SceneCutConfig(**changes)
     except (TypeError, ValueError) as e:
-        raise ValueError(str(e).replace("SceneCutConfig.", "--").replace("_", "-")) from None
+        message = str(e)
+        for name, flag in _GRANULARITY.items():  # the option the user typed, not the field
+            message = message.replace(f"SceneCutConfig.{name}", flag)
+        raise ValueError(message) from None
 
 
 def _demo(args) -> int:
@@ -268,10 +271,10 @@ def _add_granularity(parser) -> None:
                        help=f"no segment with fewer depth pixels than this, given at 640x480 and scaled with the "
                             f"image; 0 keeps every region (default: {default.min_segment_pixels})")
     group.add_argument("--min-plane-area", type=float, metavar="M2",
-                       help=f"smallest plane in m², unless it covers --min-plane-share of the view "
+                       help=f"smallest plane in m², unless it spans --min-plane-share of the image "
                             f"(default: {default.min_plane_area})")
     group.add_argument("--min-plane-share", type=float, metavar="SHARE",
-                       help=f"a surface covering this share of the valid pixels is a plane whatever its area "
+                       help=f"a surface whose pixels span this share of the image is a plane whatever its area "
                             f"(default: {default.min_plane_share})")
 
 
