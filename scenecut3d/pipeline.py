@@ -84,7 +84,8 @@ class SceneCut:
             planes_job = side.submit(propose_planes, work, work_normals, config) if config.pcl_plane_candidates else None
             boundary = self.boundary_detector(work, work_normals)
             lap("boundary")
-            hierarchy = build_hierarchy(boundary, config, factor, frame.shape, reliable_depth(frame.depth))
+            reliable = reliable_depth(frame.depth) if config.min_segment_pixels else None  # 0: nothing absorbed
+            hierarchy = build_hierarchy(boundary, config, factor, frame.shape, reliable)
             lap("hierarchy")
             proposals = None
             if planes_job is not None:
