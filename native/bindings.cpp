@@ -165,11 +165,12 @@ py::dict region_moments(const py::object& xyz_obj, const py::object& normals_obj
   const py::ssize_t r = static_cast<py::ssize_t>(n_regions);
   py::array_t<std::int64_t> count(r), count_n(r);
   py::array_t<double> sum_x({r, py::ssize_t(3)}), sum_n({r, py::ssize_t(3)}), sum_c({r, py::ssize_t(3)}),
-      sum_cc({r, py::ssize_t(3)});
+      sum_cc({r, py::ssize_t(3)}), sum_z3(r), sum_image({r, py::ssize_t(5)});
   py::array_t<double> sum_xx({r, py::ssize_t(3), py::ssize_t(3)}), sum_nn({r, py::ssize_t(3), py::ssize_t(3)});
   const scenecut::MomentsOut out{count.mutable_data(), sum_x.mutable_data(), sum_xx.mutable_data(),
                                  count_n.mutable_data(), sum_n.mutable_data(), sum_nn.mutable_data(),
-                                 sum_c.mutable_data(), sum_cc.mutable_data()};
+                                 sum_c.mutable_data(), sum_cc.mutable_data(), sum_z3.mutable_data(),
+                                 sum_image.mutable_data()};
   // The input buffers are read in place (the arrays held here keep them alive): this function
   // only reads, and checks each label as it reads it.
   const float* px = xyz.data();
@@ -179,7 +180,7 @@ py::dict region_moments(const py::object& xyz_obj, const py::object& normals_obj
   std::ptrdiff_t bad;
   {
     py::gil_scoped_release release;
-    bad = scenecut::region_moments(px, pn, pc, pl, size.pixels(), n_regions, out);
+    bad = scenecut::region_moments(px, pn, pc, pl, size.height, size.width, n_regions, out);
   }
   if (bad >= 0) {
     const auto row = bad / size.width, col = bad % size.width;
@@ -196,6 +197,8 @@ py::dict region_moments(const py::object& xyz_obj, const py::object& normals_obj
   result["sum_nn"] = sum_nn;
   result["sum_c"] = sum_c;
   result["sum_cc"] = sum_cc;
+  result["sum_z3"] = sum_z3;
+  result["sum_image"] = sum_image;
   return result;
 }
 
@@ -527,7 +530,8 @@ PYBIND11_MODULE(_native, m) {
   m.def("region_moments", &region_moments, py::arg("xyz"), py::arg("normals"), py::arg("colors"), py::arg("labels"),
         py::arg("n_regions"),
         "Per-region sums (float64) in one pass: count, sum_x [R,3], sum_xx [R,3,3] over finite xyz; count_n,\n"
-        "sum_n, sum_nn over finite xyz and normal; sum_c, sum_cc (per-channel squares) over finite xyz.\n"
+        "sum_n, sum_nn over finite xyz and normal; sum_c, sum_cc (per-channel squares), sum_z3 and\n"
+        "sum_image [R,5] (sum of u, v, u^2, uv, v^2; u the column, v the row) over finite xyz.\n"
         "labels int32 (H, W): -1 ignores a pixel, other values must be in [0, n_regions);\n"
         "n_regions <= max(H*W, 2**20).");
   m.def("organized_edges", &organized_edges, py::arg("xyz"), py::arg("rgb"), py::arg("normals"),

@@ -29,15 +29,16 @@ RegionAdjacency export_rag(const Rag& rag) {
 }
 
 // higra's binary partition tree keeps its Fibonacci heap's nodes in one process-wide pool that is
-// not thread-safe (structure/fibonacci_heap.hpp): concurrent calls crashed. They take turns; the
-// GIL stays released, so other threads run meanwhile.
+// not thread-safe (structure/fibonacci_heap.hpp): concurrent merges crashed. The merging takes
+// turns; the watershed and its oriented re-weighting, most of the call, run concurrently.
 std::mutex heap_pool_mutex;
-// The grid graph of the last shape, under that mutex: building it costs about a fifth of the call
-// (one adjacency list per pixel), and every frame of a stream has the same shape.
+// The grid graph of the last shape, per thread: building it costs about a fifth of the call (one
+// adjacency list per pixel), and every frame of a stream has the same shape.
 struct CachedGrid {
   int height = 0, width = 0;
   hg::ugraph graph;
-} cached_grid;
+};
+thread_local CachedGrid cached_grid;
 
 hg::embedding_grid_2d grid(int height, int width) {
   if (height < 1 || width < 1) throw std::invalid_argument("the grid must not be empty");
@@ -47,7 +48,6 @@ hg::embedding_grid_2d grid(int height, int width) {
 
 MeanPbHierarchy mean_pb_hierarchy(int height, int width, const double* edge_weights, const double* edge_orientations) {
   const auto embedding = grid(height, width);
-  std::lock_guard<std::mutex> lock(heap_pool_mutex);
   if (cached_grid.height != height || cached_grid.width != width) {
     cached_grid.graph = hg::get_4_adjacency_graph(embedding);
     cached_grid.height = height;
@@ -58,12 +58,17 @@ MeanPbHierarchy mean_pb_hierarchy(int height, int width, const double* edge_weig
   const std::vector<std::size_t> shape = {n_edges};
   auto weights = xt::adapt(edge_weights, n_edges, xt::no_ownership(), shape);
   auto orientations = xt::adapt(edge_orientations, n_edges, xt::no_ownership(), shape);
-  auto result = hg::mean_pb_hierarchy(graph, embedding, weights, orientations);
+  // The body of hg::mean_pb_hierarchy (image/hierarchy_mean_pb.hpp), with only the merging locked.
+  auto [rag, rag_edge_weights] = hg::oriented_watershed(graph, embedding, weights, orientations);
+  auto rag_edge_length = hg::rag_accumulate(rag.edge_map, weights, hg::accumulator_counter());
   MeanPbHierarchy out;
-  out.rag = export_rag(result.first);
-  const auto& tree = result.second.tree;
-  out.parents.assign(tree.parents().begin(), tree.parents().end());
-  out.altitudes.assign(result.second.altitudes.begin(), result.second.altitudes.end());
+  {
+    std::lock_guard<std::mutex> lock(heap_pool_mutex);
+    auto merged = hg::binary_partition_tree_average_linkage(rag.rag, rag_edge_weights, rag_edge_length);
+    out.parents.assign(merged.tree.parents().begin(), merged.tree.parents().end());
+    out.altitudes.assign(merged.altitudes.begin(), merged.altitudes.end());
+  }
+  out.rag = export_rag(rag);
   return out;
 }
 

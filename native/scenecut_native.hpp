@@ -51,14 +51,16 @@ struct MomentsOut {
   double* sum_nn;        // [R,3,3]
   double* sum_c;         // [R,3]
   double* sum_cc;        // [R,3]
+  double* sum_z3;        // [R]
+  double* sum_image;     // [R,5]: Σu, Σv, Σu², Σuv, Σv² of the pixel coordinates
 };
 
-// One pass over n pixels. Returns -1 on success, else the flat index of the first pixel whose
+// One pass over the height × width pixels. Returns -1 on success, else the flat index of the first pixel whose
 // label is neither -1 nor in [0, n_regions) (outputs are then unspecified). Every label is read
 // once and checked before use, so a buffer mutated concurrently cannot cause an out-of-range write.
 std::ptrdiff_t region_moments(const float* xyz, const float* normals, const float* colors,
-                              const std::int32_t* labels, std::size_t n_pixels, std::int64_t n_regions,
-                              const MomentsOut& out);
+                              const std::int32_t* labels, std::size_t height, std::size_t width,
+                              std::int64_t n_regions, const MomentsOut& out);
 
 // ---- 3. organized edges (edges.cpp) --------------------------------------------------------------
 constexpr int EDGE_NAN_BOUNDARY = 1;

@@ -109,10 +109,6 @@ class NodeScores:
         Pixels of each node's region (valid depth or not).
     moments : RegionMoments
         Region moments of every node (sums over the node's leaves).
-    sum_z3 : (K,) float64
-        Σ z³ over the node's valid points: a region on plane (n, d) covers Σ z³ / (fx fy |d|) m².
-    image_sums : (K, 5) float64
-        Σu, Σv, Σu², Σuv, Σv² over the pixel coordinates of those points (:func:`image_spread`).
     node_planes : (K, 4)
         Least-squares plane n·x + d = 0 of every node (NaN with fewer than 3 points).
     node_rms : (K,)
@@ -132,8 +128,6 @@ class NodeScores:
 
     pixels: np.ndarray
     moments: RegionMoments
-    sum_z3: np.ndarray
-    image_sums: np.ndarray
     node_planes: np.ndarray
     node_rms: np.ndarray
     objectness: np.ndarray
@@ -170,9 +164,10 @@ class NodeScores:
 
 
 def _moment_matrix(m: RegionMoments) -> np.ndarray:
+    """(R, 38) float64: the moments of every region in one row, so that ``hg.accumulate_sequential`` sums them up the tree."""
     return np.concatenate(
         [m.count[:, None], m.sum_x, m.sum_xx.reshape(-1, 9), m.count_n[:, None], m.sum_n,
-         m.sum_nn.reshape(-1, 9), m.sum_c, m.sum_cc], axis=1
+         m.sum_nn.reshape(-1, 9), m.sum_c, m.sum_cc, m.sum_z3[:, None], m.sum_image], axis=1
     ).astype(np.float64)
 
 
@@ -181,41 +176,25 @@ def _moments_from_matrix(a: np.ndarray) -> RegionMoments:
     return RegionMoments(
         count=np.rint(a[:, 0]).astype(np.int64), sum_x=a[:, 1:4], sum_xx=a[:, 4:13].reshape(k, 3, 3),
         count_n=np.rint(a[:, 13]).astype(np.int64), sum_n=a[:, 14:17], sum_nn=a[:, 17:26].reshape(k, 3, 3),
-        sum_c=a[:, 26:29], sum_cc=a[:, 29:32], n_regions=k,
+        sum_c=a[:, 26:29], sum_cc=a[:, 29:32], sum_z3=a[:, 32], sum_image=a[:, 33:38], n_regions=k,
     )
 
 
 @dataclass(eq=False)
 class _PlanePool:
-    """Plane proposals with the moments, Σz³ and image moments of the points they were fitted on."""
+    """Plane proposals with the moments of the points they were fitted on."""
 
     planes: np.ndarray
     own: RegionMoments
-    own_z3: np.ndarray
-    own_image: np.ndarray
     source_node: np.ndarray  # the proposing node, −1 for PCL's multi-plane segmentation
 
 
-def _pixel_sums(labels: np.ndarray, n: int, frame: Frame) -> np.ndarray:
-    """(n, 6) sums over the valid pixels of each label 0..n-1 (others ignored): Σz³, then the image
-    moments Σu, Σv, Σu², Σuv, Σv² (pixel coordinates, see :func:`image_spread`)."""
-    h, w = frame.shape
-    flat = labels.ravel()
-    z = frame.depth.ravel()
-    on = (flat >= 0) & np.isfinite(z)
-    index = np.flatnonzero(on)
-    lab = flat[index]
-    v, u = np.divmod(index, w)
-    u, v = u.astype(np.float64), v.astype(np.float64)
-    weights = (z[index].astype(np.float64) ** 3, u, v, u * u, u * v, v * v)
-    return np.stack([np.bincount(lab, weights=x, minlength=n) for x in weights], axis=1)
-
-
-def image_spread(count: np.ndarray, image_sums: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """(R,) the share of the image that each region's pixels span: ``12 sqrt(det C) / (H W)``, C the
-    covariance of their pixel coordinates (from the sums Σu, Σv, Σu², Σuv, Σv²). An a × b rectangle
+def image_spread(moments: RegionMoments, shape: tuple[int, int]) -> np.ndarray:
+    """(R,) the share of the image that each region's points span: ``12 sqrt(det C) / (H W)``, C the
+    covariance of their pixel coordinates (from :attr:`RegionMoments.sum_image`). An a × b rectangle
     spans ab pixels; a table seen between the objects on it spans about its outline."""
-    count = np.asarray(count, dtype=np.float64)
+    count = moments.count.astype(np.float64)
+    image_sums = moments.sum_image
     with np.errstate(invalid="ignore", divide="ignore"):
         mu, mv = image_sums[:, 0] / count, image_sums[:, 1] / count
         cuu = image_sums[:, 2] / count - mu * mu
@@ -268,10 +247,7 @@ def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels
     n_groups = int(group.max()) + 1 if len(group) else 0
     own = pieces.sum_groups(group, n_groups)
     plane_normals, offsets, _ = own.fit_planes()
-    piece_sums = _pixel_sums(labels - 1, len(planes), frame)
-    sums = np.stack([np.bincount(group, weights=piece_sums[:, i], minlength=n_groups) for i in range(6)], axis=1)
-    return _PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, sums[:, 0], sums[:, 1:],
-                      np.full(n_groups, -1))
+    return _PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, np.full(n_groups, -1))
 
 
 def flat_enough(moments: RegionMoments, rms: np.ndarray, config: SceneCutConfig) -> np.ndarray:
@@ -282,9 +258,8 @@ def flat_enough(moments: RegionMoments, rms: np.ndarray, config: SceneCutConfig)
         return rms <= config.max_plane_rms + 2 * axial_noise(rms_z)
 
 
-def large_enough_plane(moments: RegionMoments, area: np.ndarray, image_sums: np.ndarray, frame: Frame,
-                       config: SceneCutConfig) -> np.ndarray:
-    """Whether surfaces of these moments, visible ``area`` (m²) and image moments are large enough to be planes.
+def large_enough_plane(moments: RegionMoments, area: np.ndarray, frame: Frame, config: SceneCutConfig) -> np.ndarray:
+    """Whether surfaces of these moments and visible ``area`` (m²) are large enough to be planes.
 
     A plane needs ``min_plane_inliers`` points (scaled to the frame's size) and either
     ``min_plane_area`` m² (the paper's absolute size) or to span ``min_plane_share`` of the image
@@ -294,7 +269,7 @@ def large_enough_plane(moments: RegionMoments, area: np.ndarray, image_sums: np.
     points = moments.count
     with np.errstate(invalid="ignore"):
         return ((points >= config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]))
-                & ((area >= config.min_plane_area) | (image_spread(points, image_sums, frame.shape) >= config.min_plane_share)))
+                & ((area >= config.min_plane_area) | (image_spread(moments, frame.shape) >= config.min_plane_share)))
 
 
 def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -> np.ndarray:
@@ -306,9 +281,9 @@ def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -
         squared = np.einsum("pi,pij,pj->p", n, own.sum_xx, n) + 2 * d * np.einsum("pi,pi->p", own.sum_x, n) + count * d**2
         rms = np.sqrt(np.maximum(squared, 0) / count)
         agreement = np.einsum("pi,pi->p", own.sum_n, n) / own.count_n
-        area = pool.own_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(d))
+        area = own.sum_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(d))
     ok = (
-        large_enough_plane(own, area, pool.own_image, frame, config)
+        large_enough_plane(own, area, frame, config)
         & np.isfinite(planes).all(axis=1)
         & flat_enough(own, rms, config)
         & (agreement >= config.min_plane_normal_agreement)
@@ -361,20 +336,17 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     # Absorbed small regions (scored label −1) count in their leaf's size, not in its moments.
     leaf = region_moments(frame.xyz, normals, colors, hierarchy.scored_labels, n_leaves)
     leaf_pixels = np.bincount(hierarchy.leaf_labels.ravel(), minlength=n_leaves).astype(np.float64)
-    leaf_sums = _pixel_sums(hierarchy.scored_labels, n_leaves, frame)
-    leaf_matrix = np.concatenate([_moment_matrix(leaf), leaf_pixels[:, None], leaf_sums], axis=1)
+    leaf_matrix = np.concatenate([_moment_matrix(leaf), leaf_pixels[:, None]], axis=1)
     node_matrix = np.asarray(hg.accumulate_sequential(tree, leaf_matrix, hg.Accumulators.sum))
-    moments = _moments_from_matrix(node_matrix[:, :32])
-    pixels = np.rint(node_matrix[:, 32]).astype(np.int64)
-    sum_z3, image_sums = node_matrix[:, 33], node_matrix[:, 34:]
+    moments = _moments_from_matrix(node_matrix[:, :-1])
+    pixels = np.rint(node_matrix[:, -1]).astype(np.int64)
 
     plane_normals, offsets, rms = moments.fit_planes()
     node_planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
-    pool = _PlanePool(node_planes, moments, sum_z3, image_sums, np.arange(len(node_planes)))
+    pool = _PlanePool(node_planes, moments, np.arange(len(node_planes)))
     if proposals is not None:
         pcl = _proposal_pool(frame, normals, colors, *proposals, config)
         pool = _PlanePool(np.concatenate([pcl.planes, node_planes]), _concat_moments([pcl.own, moments]),
-                          np.concatenate([pcl.own_z3, sum_z3]), np.concatenate([pcl.own_image, image_sums]),
                           np.concatenate([pcl.source_node, pool.source_node]))
     chosen = _select_candidates(pool, config, frame)
     candidates = pool.planes[chosen]
@@ -397,5 +369,5 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     floor = config.objectness_scale * config.min_objectness
     f = np.where(size_ok, np.maximum(f, floor), floor)
     object_score = moments.count * np.log(f)
-    return NodeScores(pixels, moments, sum_z3, image_sums, node_planes, rms, f, object_score, candidates,
+    return NodeScores(pixels, moments, node_planes, rms, f, object_score, candidates,
                       candidate_colors, normal_sigmas, color_sigmas, candidate_nodes, plane_score)

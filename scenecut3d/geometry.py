@@ -139,6 +139,10 @@ class RegionMoments:
         Σ c of the colours over the points with a finite xyz.
     sum_cc : (R, 3) float64
         Per-channel Σ c² over the same points.
+    sum_z3 : (R,) float64
+        Σ z³ over the same points: a region on the plane (n, d) covers Σ z³ / (fx fy |d|) m².
+    sum_image : (R, 5) float64
+        Σu, Σv, Σu², Σuv, Σv² of the same points' pixel coordinates (u the column, v the row).
     n_regions : int
         R.
     """
@@ -151,9 +155,11 @@ class RegionMoments:
     sum_nn: np.ndarray
     sum_c: np.ndarray
     sum_cc: np.ndarray
+    sum_z3: np.ndarray
+    sum_image: np.ndarray
     n_regions: int
 
-    _ARRAYS = ("count", "sum_x", "sum_xx", "count_n", "sum_n", "sum_nn", "sum_c", "sum_cc")
+    _ARRAYS = ("count", "sum_x", "sum_xx", "count_n", "sum_n", "sum_nn", "sum_c", "sum_cc", "sum_z3", "sum_image")
 
     def __len__(self) -> int:
         return self.n_regions
@@ -298,7 +304,7 @@ class RegionMoments:
 
 
 def region_moments(xyz, normals, colors, labels, n_regions: int) -> RegionMoments:
-    """Per-region moments of points, normals and colours in one O(pixels) pass.
+    """Per-region moments of points, normals, colours and pixel coordinates in one O(pixels) pass.
 
     Parameters
     ----------

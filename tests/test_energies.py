@@ -161,7 +161,9 @@ def test_node_moments_equal_moments_of_the_node_pixels(scores, hierarchy, small_
         np.testing.assert_allclose(m.sum_nn[node], n.T @ n, **close)
         np.testing.assert_allclose(m.sum_c[node], c.sum(axis=0), **close)
         np.testing.assert_allclose(m.sum_cc[node], (c**2).sum(axis=0), **close)
-        np.testing.assert_allclose(scores.sum_z3[node], (x[:, 2] ** 3).sum(), **close)
+        np.testing.assert_allclose(m.sum_z3[node], (x[:, 2] ** 3).sum(), **close)
+        v, u = np.nonzero(point)
+        np.testing.assert_allclose(m.sum_image[node], [u.sum(), v.sum(), (u * u).sum(), (u * v).sum(), (v * v).sum()], **close)
     assert scores.pixels[tree.root()] == small_frame.shape[0] * small_frame.shape[1]
 
 

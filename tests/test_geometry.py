@@ -178,6 +178,10 @@ def reference_moments(xyz, normals, colors, labels, n_regions):
     out["sum_c"], out["sum_cc"] = np.zeros((n_regions, 3)), np.zeros((n_regions, 3))
     np.add.at(out["sum_c"], lab[valid], c[valid])
     np.add.at(out["sum_cc"], lab[valid], c[valid] ** 2)
+    out["sum_z3"] = np.bincount(lab[valid], weights=x[valid, 2] ** 3, minlength=n_regions)
+    v, u = np.divmod(np.flatnonzero(valid), labels.shape[1])
+    out["sum_image"] = np.stack([np.bincount(lab[valid], weights=w, minlength=n_regions)
+                                 for w in (u, v, u * u, u * v, v * v)], axis=1).astype(np.float64)
     return out
 
 
@@ -205,14 +209,14 @@ def test_region_moments_match_numpy(moment_inputs):
     np.testing.assert_array_equal(m.count_n, ref["count_n"])
     assert (m.count[47:] == 0).all() and (m.sum_xx[47:] == 0).all()
     assert (m.count_n <= m.count).all() and (m.count_n < m.count).any()
-    for key in ("sum_x", "sum_xx", "sum_n", "sum_nn", "sum_c", "sum_cc"):
+    for key in ("sum_x", "sum_xx", "sum_n", "sum_nn", "sum_c", "sum_cc", "sum_z3", "sum_image"):
         got = getattr(m, key)
         assert got.dtype == np.float64 and got.shape == ref[key].shape
         np.testing.assert_allclose(got, ref[key], rtol=1e-9, atol=1e-9, err_msg=key)
     np.testing.assert_array_equal(m.sum_xx, m.sum_xx.transpose(0, 2, 1))
     # The native function returns the same sums as a dict.
     raw = _native.region_moments(xyz, normals, colors, labels, n_regions)
-    assert set(raw) == {"count", "sum_x", "sum_xx", "count_n", "sum_n", "sum_nn", "sum_c", "sum_cc"}
+    assert set(raw) == {"count", "sum_x", "sum_xx", "count_n", "sum_n", "sum_nn", "sum_c", "sum_cc", "sum_z3", "sum_image"}
     np.testing.assert_array_equal(raw["sum_xx"], m.sum_xx)
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from scenecut3d import SceneCut, SceneCutConfig
-from scenecut3d.energies import _pixel_sums, flat_enough, image_spread, large_enough_plane
+from scenecut3d.energies import flat_enough, image_spread, large_enough_plane
 from scenecut3d.geometry import region_moments
 from scenecut3d.frame import Frame, Intrinsics
 from scenecut3d.sensor import MIXED_PIXEL_STEP, reliable_depth
@@ -63,8 +63,7 @@ def _frame_with_regions(depth, labels):
     frame = Frame.from_arrays(np.zeros(depth.shape + (3,), np.uint8), depth, intrinsics)
     n = int(labels.max()) + 1
     normals = np.full(depth.shape + (3,), np.nan, np.float32)
-    moments = region_moments(frame.xyz, normals, np.zeros(depth.shape + (3,), np.float32), labels, n)
-    return frame, moments, _pixel_sums(labels, n, frame)
+    return frame, region_moments(frame.xyz, normals, np.zeros(depth.shape + (3,), np.float32), labels, n)
 
 
 def test_image_spread_measures_a_rectangle_however_much_of_it_is_hidden():
@@ -72,8 +71,8 @@ def test_image_spread_measures_a_rectangle_however_much_of_it_is_hidden():
     labels = np.full((480, 640), -1, dtype=np.int32)
     labels[100:300, 100:400] = 0  # a 200 × 300 px rectangle at 1 m: 0.145 m², 0.195 of the image
     labels[100:300:2, 100:400] = 1  # the same outline, every second row hidden
-    frame, moments, sums = _frame_with_regions(depth, labels)
-    np.testing.assert_allclose(image_spread(moments.count, sums[:, 1:], frame.shape)[:2], 200 * 300 / (480 * 640), rtol=0.02)
+    frame, moments = _frame_with_regions(depth, labels)
+    np.testing.assert_allclose(image_spread(moments, frame.shape)[:2], 200 * 300 / (480 * 640), rtol=0.02)
 
 
 def test_a_surface_spanning_the_view_is_large_enough_to_be_a_plane():
@@ -83,17 +82,17 @@ def test_a_surface_spanning_the_view_is_large_enough_to_be_a_plane():
     labels[0:240, 0:320] = 0     # a quarter of the view (0.28 m² at 1 m)
     labels[300:340, 400:640] = 1  # 9600 points, 0.035 m², 3 % of the view: an object
     labels[400:480:8, 0:640] = 2  # 6400 points scattered over 80 rows: spans 17 % of the view
-    frame, moments, sums = _frame_with_regions(depth, labels)
+    frame, moments = _frame_with_regions(depth, labels)
     area = moments.count / 525.0**2
     config = SceneCutConfig()
-    ok = large_enough_plane(moments, area, sums[:, 1:], frame, config)
+    ok = large_enough_plane(moments, area, frame, config)
     np.testing.assert_array_equal(ok[:3], [True, False, False])
-    np.testing.assert_array_equal(large_enough_plane(moments, area, sums[:, 1:], frame, config.replace(min_plane_share=0.15))[:3],
+    np.testing.assert_array_equal(large_enough_plane(moments, area, frame, config.replace(min_plane_share=0.15))[:3],
                                   [True, False, True])
     strict = config.replace(min_plane_share=1.0, min_plane_area=0.5)
-    np.testing.assert_array_equal(large_enough_plane(moments, area, sums[:, 1:], frame, strict)[:3], [False, False, False])
+    np.testing.assert_array_equal(large_enough_plane(moments, area, frame, strict)[:3], [False, False, False])
     few = config.replace(min_plane_inliers=20000)
-    np.testing.assert_array_equal(large_enough_plane(moments, area, sums[:, 1:], frame, few)[:3], [True, False, False])
+    np.testing.assert_array_equal(large_enough_plane(moments, area, frame, few)[:3], [True, False, False])
 
 
 def test_a_close_table_top_is_a_plane():
@@ -147,7 +146,7 @@ def test_flat_enough_follows_the_sensor_noise_at_the_surface_depth():
     depth[:, 160:] = 1.0 + 0.25 * ((u - 240) / 80.0) ** 2  # a bent sheet: 25 cm sag over 0.3 m
     labels = np.zeros((240, 320), dtype=np.int32)
     labels[:, 160:] = 1
-    frame, moments, _ = _frame_with_regions(depth, labels)
+    frame, moments = _frame_with_regions(depth, labels)
     _, _, rms = moments.fit_planes()
     np.testing.assert_array_equal(flat_enough(moments, rms, SceneCutConfig()), [True, False])
     assert flat_enough(moments, rms, SceneCutConfig(max_plane_rms=1.0)).all()
