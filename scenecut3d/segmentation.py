@@ -1,7 +1,9 @@
 """Result stage: the Segmentation every output reads from.
 
 The selected nodes of the cut become segments: nodes labelled with the same candidate plane merge
-into one surface (a floor split by chairs is one segment), every other selected node is an object.
+into one surface (a floor split by chairs is one segment), and so does a node that continues such a
+surface across a weak contour (a table's far end, bent away from the plane by the sensor's depth
+distortion); every other selected node is an object.
 """
 
 from __future__ import annotations
@@ -555,6 +557,77 @@ def _grid_triangles(labels: np.ndarray, usable: np.ndarray) -> tuple[np.ndarray,
     return triangles, tri_labels
 
 
+#: Depth step across a contour, relative to the depth, up to which the surfaces on its sides meet.
+_CONTINUOUS_STEP = 0.01
+#: Share of a contour's pixel pairs that must meet for one side to continue the other.
+_CONTINUOUS_SHARE = 0.5
+#: UCM level up to which a contour is weak: texture or shading, not the outline of a thing.
+_WEAK_CONTOUR = 0.3
+#: Share of an object's normals that must lie within ``duplicate_plane_angle`` of a plane's for it to continue the plane.
+_ALIGNED_SHARE = 0.8
+
+
+def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, group_of_leaf: np.ndarray,
+                         plane_normals: np.ndarray, is_plane: np.ndarray, config: SceneCutConfig) -> np.ndarray:
+    """(G,) the group whose segment each group's pixels join: its own, or the plane an object continues.
+
+    An object group continues a plane group it borders (directly, or through objects that continue
+    it) when their common contour is weak (mean UCM level at most ``_WEAK_CONTOUR``), the depth
+    across it is continuous (at least ``_CONTINUOUS_SHARE`` of its pixel pairs step by at most
+    ``_CONTINUOUS_STEP`` of the depth) and ``_ALIGNED_SHARE`` of the object's normals (on every
+    second row and column) lie within ``config.duplicate_plane_angle`` of the plane's: the same
+    surface, cut off the plane's fit by the sensor's low-frequency depth error. A thing lying on the
+    surface keeps its own segment: its outline is a strong contour, or a depth step.
+    """
+    n_groups = len(is_plane)
+    target = np.arange(n_groups)
+    if not is_plane.any() or is_plane.all():
+        return target
+    leaf, depth = hierarchy.leaf_labels, frame.depth
+    sides, steps, leaves = [], [], []
+    for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
+        ga, gb = group_of_leaf[leaf[a]], group_of_leaf[leaf[b]]
+        contour = ga != gb
+        za, zb = depth[a][contour], depth[b][contour]
+        with np.errstate(invalid="ignore"):  # NaN (no depth) never meets
+            steps.append(np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb))
+        sides.append(np.stack([ga[contour], gb[contour]]))
+        leaves.append(np.stack([leaf[a][contour], leaf[b][contour]]))
+    sides, meets, leaves = np.concatenate(sides, axis=1), np.concatenate(steps), np.concatenate(leaves, axis=1)
+    if not sides.shape[1]:
+        return target
+    level = hierarchy.altitudes[hierarchy.tree.lowest_common_ancestor(leaves[0], leaves[1])]
+    key = np.minimum(sides[0], sides[1]).astype(np.int64) * n_groups + np.maximum(sides[0], sides[1])
+    pairs, index, length = np.unique(key, return_inverse=True, return_counts=True)
+    meet_share = np.bincount(index, weights=meets) / length
+    mean_level = np.bincount(index, weights=level) / length
+    candidate = (meet_share >= _CONTINUOUS_SHARE) & (mean_level <= _WEAK_CONTOUR)
+    first, second = np.divmod(pairs[candidate], n_groups)
+    by_length = np.argsort(-length[candidate], kind="stable")
+    first, second = first[by_length], second[by_length]
+    planes = np.flatnonzero(is_plane)
+    sampled_group = group_of_leaf[leaf[::2, ::2]].ravel()
+    sampled_normals = normals[::2, ::2].reshape(-1, 3)
+    has_normal = np.isfinite(sampled_normals).all(axis=1)
+    sampled_group, sampled_normals = sampled_group[has_normal], sampled_normals[has_normal]
+    cos_min = np.cos(np.deg2rad(config.duplicate_plane_angle))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        aligned = np.zeros((n_groups, n_groups))
+        aligned[:, planes] = np.stack([np.bincount(sampled_group, weights=sampled_normals @ plane_normals[p] >= cos_min,
+                                                   minlength=n_groups) for p in planes], axis=1)
+        aligned /= np.bincount(sampled_group, minlength=n_groups)[:, None]
+    changed = True
+    while changed:  # an object joined to a plane lets the objects beyond it join too
+        changed = False
+        for g, h in zip(np.concatenate([first, second]), np.concatenate([second, first])):
+            plane = target[h]
+            if target[g] == g and not is_plane[g] and is_plane[plane] and aligned[g, plane] >= _ALIGNED_SHARE:
+                target[g] = plane
+                changed = True
+    return target
+
+
 def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryMap, hierarchy: Hierarchy,
                           scores: NodeScores, cut: Cut, config: SceneCutConfig | None = None,
                           timings: dict | None = None) -> Segmentation:
@@ -581,9 +654,13 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
         group_area = group_moments.sum_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(group_offsets))
     is_plane = ((keys < n_candidates) & large_enough_plane(group_moments, group_area, frame, config)
                 & flat_enough(group_moments, group_rms, config))
+    node_group = np.full(hierarchy.n_nodes, -1, dtype=np.int64)
+    node_group[nodes] = group_of_node
+    target = _plane_continuations(frame, normals, hierarchy, node_group[cut.leaf_node], group_normals, is_plane, config)
+    group_of_node = target[group_of_node]
     group_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=n_groups)
     order = np.lexsort((-group_pixels, ~is_plane))
-    order = order[group_moments.count[order] > 0]
+    order = order[(target[order] == order) & (group_moments.count[order] > 0)]
     n_segments = len(order)
     segment_of_group = np.zeros(n_groups, dtype=np.int32)
     segment_of_group[order] = np.arange(1, n_segments + 1, dtype=np.int32)

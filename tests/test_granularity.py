@@ -150,3 +150,56 @@ def test_flat_enough_follows_the_sensor_noise_at_the_surface_depth():
     _, _, rms = moments.fit_planes()
     np.testing.assert_array_equal(flat_enough(moments, rms, SceneCutConfig()), [True, False])
     assert flat_enough(moments, rms, SceneCutConfig(max_plane_rms=1.0)).all()
+
+
+# -- a surface continued across a weak contour ----------------------------------------------------
+
+def _continuation_case(line_strength=0.1, step=0.0):
+    """A table whose far rows bend away from its plane (as a depth camera's low-frequency error
+    bends them), split from it by a contour of ``line_strength``, with a 2 cm book on it."""
+    from scenecut3d.boundary import BoundaryMap
+    from scenecut3d.geometry import estimate_normals
+    from scenecut3d.hierarchy import build_hierarchy
+    from scenecut3d.segmentation import _plane_continuations
+
+    h, w = 120, 160
+    v = np.arange(h, dtype=np.float32)[:, None] * np.ones((1, w), np.float32)
+    depth = 1 / (0.6 + 0.004 * v)  # a plane: inverse depth linear in the row; 1.67 m at the top, 0.93 m at the bottom
+    far = v < 60
+    depth[far] -= 0.00001 * (60 - v[far]) ** 2 + step  # 3.6 cm off the plane at the top row
+    book = np.zeros((h, w), bool)
+    book[80:100, 60:100] = True
+    depth[book] -= 0.02
+    intrinsics = Intrinsics(w, h, 130.0, 130.0, (w - 1) / 2, (h - 1) / 2)
+    frame = Frame.from_arrays(np.full((h, w, 3), 128, np.uint8), depth.astype(np.float32), intrinsics)
+    normals, _ = estimate_normals(frame)
+    strength = np.zeros((h, w), np.float32)
+    strength[59:61] = line_strength
+    outline = np.zeros((h, w), bool)
+    outline[79:101, 59:101] = True
+    outline[81:99, 61:99] = False
+    strength[outline] = 0.9
+    orientation = np.full((h, w), np.pi / 2, np.float32)  # across a horizontal contour: along v
+    orientation[79:101, 59:61] = orientation[79:101, 99:101] = 0.0  # the book's sides
+    hierarchy = build_hierarchy(BoundaryMap(strength, orientation))
+    region = {name: hierarchy.leaf_labels[row, col] for name, (row, col) in
+              {"table": (110, 20), "far": (10, 20), "book": (90, 80)}.items()}
+    assert len(set(region.values())) == 3
+    group_of_leaf = np.full(hierarchy.n_leaves, 2, np.int64)  # contour pixels join the table
+    group_of_leaf[region["table"]], group_of_leaf[region["far"]], group_of_leaf[region["book"]] = 0, 1, 2
+    table = (hierarchy.leaf_labels == region["table"]) & ~book
+    x = frame.xyz[table].astype(np.float64)
+    normal = np.linalg.svd(x - x.mean(axis=0))[2][2]
+    normal *= -np.sign(normal @ x.mean(axis=0))  # toward the camera
+    plane_normals = np.array([normal, [np.nan] * 3, [np.nan] * 3])
+    return _plane_continuations(frame, normals, hierarchy, group_of_leaf, plane_normals,
+                                np.array([True, False, False]), SceneCutConfig())
+
+
+def test_the_far_end_of_a_bent_table_continues_it_and_a_book_on_it_does_not():
+    np.testing.assert_array_equal(_continuation_case(), [0, 0, 2])
+
+
+def test_a_strong_contour_or_a_depth_step_keeps_a_surface_apart():
+    np.testing.assert_array_equal(_continuation_case(line_strength=0.8), [0, 1, 2])
+    np.testing.assert_array_equal(_continuation_case(step=0.03), [0, 1, 2])
