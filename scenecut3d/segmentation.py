@@ -22,6 +22,7 @@ from .energies import NodeScores, flat_enough, large_enough_plane
 from .frame import Frame
 from .hierarchy import Hierarchy
 from .labels import tint_labels
+from .sensor import axial_noise
 from .treecut import Cut
 
 __all__ = ["Segment", "Segmentation", "SegmentClouds", "OrientedBox", "COORDINATES", "assemble_segmentation"]
@@ -563,19 +564,21 @@ _CONTINUOUS_STEP = 0.01
 _CONTINUOUS_SHARE = 0.5
 #: UCM level up to which a contour is weak: texture or shading, not the outline of a thing.
 _WEAK_CONTOUR = 0.3
-#: Share of an object's normals that must lie within ``duplicate_plane_angle`` of a plane's for it to continue the plane.
+#: Share of an object's normals within ``duplicate_plane_angle`` of a plane's, or of its points within
+#: the plane's tolerance, for it to lie on the plane's surface.
 _ALIGNED_SHARE = 0.8
 
 
 def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, group_of_leaf: np.ndarray,
-                         plane_normals: np.ndarray, is_plane: np.ndarray, config: SceneCutConfig) -> np.ndarray:
+                         planes: np.ndarray, is_plane: np.ndarray, config: SceneCutConfig) -> np.ndarray:
     """(G,) the group whose segment each group's pixels join: its own, or the plane an object continues.
 
     An object group continues a plane group it borders (directly, or through objects that continue
     it) when their common contour is weak (mean UCM level at most ``_WEAK_CONTOUR``), the depth
     across it is continuous (at least ``_CONTINUOUS_SHARE`` of its pixel pairs step by at most
-    ``_CONTINUOUS_STEP`` of the depth) and ``_ALIGNED_SHARE`` of the object's normals (on every
-    second row and column) lie within ``config.duplicate_plane_angle`` of the plane's: the same
+    ``_CONTINUOUS_STEP`` of the depth) and, on every second row and column, ``_ALIGNED_SHARE`` of
+    the object's normals lie within ``config.duplicate_plane_angle`` of the plane's or of its
+    points within ``sqrt(σd² + noise(z)²)`` of the plane (as Eq. 8's distance term): the same
     surface, cut off the plane's fit by the sensor's low-frequency depth error. A thing lying on the
     surface keeps its own segment: its outline is a strong contour, or a depth step.
     """
@@ -606,23 +609,27 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
     first, second = np.divmod(pairs[candidate], n_groups)
     by_length = np.argsort(-length[candidate], kind="stable")
     first, second = first[by_length], second[by_length]
-    planes = np.flatnonzero(is_plane)
+    plane_groups = np.flatnonzero(is_plane)
+    # Every second row and column: each group's share of normals aligned with, and of points on, each plane.
     sampled_group = group_of_leaf[leaf[::2, ::2]].ravel()
     sampled_normals = normals[::2, ::2].reshape(-1, 3)
-    has_normal = np.isfinite(sampled_normals).all(axis=1)
-    sampled_group, sampled_normals = sampled_group[has_normal], sampled_normals[has_normal]
+    sampled_points = frame.xyz[::2, ::2].reshape(-1, 3).astype(np.float64)
+    sampled_count = np.maximum(np.bincount(sampled_group, minlength=n_groups), 1)
     cos_min = np.cos(np.deg2rad(config.duplicate_plane_angle))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        aligned = np.zeros((n_groups, n_groups))
-        aligned[:, planes] = np.stack([np.bincount(sampled_group, weights=sampled_normals @ plane_normals[p] >= cos_min,
-                                                   minlength=n_groups) for p in planes], axis=1)
-        aligned /= np.bincount(sampled_group, minlength=n_groups)[:, None]
+    with np.errstate(invalid="ignore"):  # NaN normals and points are neither aligned nor on a plane
+        tolerance = np.sqrt(config.sigma_d**2 + axial_noise(sampled_points[:, 2]) ** 2)
+        aligned, on_plane = np.zeros((n_groups, n_groups)), np.zeros((n_groups, n_groups))
+        for p in plane_groups:
+            aligned[:, p] = np.bincount(sampled_group, weights=sampled_normals @ planes[p, :3] >= cos_min, minlength=n_groups)
+            on_plane[:, p] = np.bincount(sampled_group, weights=np.abs(sampled_points @ planes[p, :3] + planes[p, 3]) <= tolerance,
+                                         minlength=n_groups)
+    same_surface = np.maximum(aligned, on_plane) / sampled_count[:, None] >= _ALIGNED_SHARE
     changed = True
     while changed:  # an object joined to a plane lets the objects beyond it join too
         changed = False
         for g, h in zip(np.concatenate([first, second]), np.concatenate([second, first])):
             plane = target[h]
-            if target[g] == g and not is_plane[g] and is_plane[plane] and aligned[g, plane] >= _ALIGNED_SHARE:
+            if target[g] == g and not is_plane[g] and is_plane[plane] and same_surface[g, plane]:
                 target[g] = plane
                 changed = True
     return target
@@ -656,7 +663,8 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
                 & flat_enough(group_moments, group_rms, config))
     node_group = np.full(hierarchy.n_nodes, -1, dtype=np.int64)
     node_group[nodes] = group_of_node
-    target = _plane_continuations(frame, normals, hierarchy, node_group[cut.leaf_node], group_normals, is_plane, config)
+    target = _plane_continuations(frame, normals, hierarchy, node_group[cut.leaf_node],
+                                  np.concatenate([group_normals, group_offsets[:, None]], axis=1), is_plane, config)
     group_of_node = target[group_of_node]
     group_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=n_groups)
     order = np.lexsort((-group_pixels, ~is_plane))

@@ -191,9 +191,9 @@ def _continuation_case(line_strength=0.1, step=0.0):
     x = frame.xyz[table].astype(np.float64)
     normal = np.linalg.svd(x - x.mean(axis=0))[2][2]
     normal *= -np.sign(normal @ x.mean(axis=0))  # toward the camera
-    plane_normals = np.array([normal, [np.nan] * 3, [np.nan] * 3])
-    return _plane_continuations(frame, normals, hierarchy, group_of_leaf, plane_normals,
-                                np.array([True, False, False]), SceneCutConfig())
+    planes = np.array([[*normal, -normal @ x.mean(axis=0)], [np.nan] * 4, [np.nan] * 4])
+    return _plane_continuations(frame, normals, hierarchy, group_of_leaf, planes, np.array([True, False, False]),
+                                SceneCutConfig())
 
 
 def test_the_far_end_of_a_bent_table_continues_it_and_a_book_on_it_does_not():
