@@ -587,15 +587,15 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
     if not is_plane.any() or is_plane.all():
         return target
     leaf, depth = hierarchy.leaf_labels, frame.depth
+    group = group_of_leaf[leaf]
     sides, steps, leaves = [], [], []
     for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
                  ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
-        ga, gb = group_of_leaf[leaf[a]], group_of_leaf[leaf[b]]
-        contour = ga != gb
+        contour = group[a] != group[b]
         za, zb = depth[a][contour], depth[b][contour]
         with np.errstate(invalid="ignore"):  # NaN (no depth) never meets
             steps.append(np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb))
-        sides.append(np.stack([ga[contour], gb[contour]]))
+        sides.append(np.stack([group[a][contour], group[b][contour]]))
         leaves.append(np.stack([leaf[a][contour], leaf[b][contour]]))
     sides, meets, leaves = np.concatenate(sides, axis=1), np.concatenate(steps), np.concatenate(leaves, axis=1)
     if not sides.shape[1]:
@@ -609,27 +609,37 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
     first, second = np.divmod(pairs[candidate], n_groups)
     by_length = np.argsort(-length[candidate], kind="stable")
     first, second = first[by_length], second[by_length]
+    movable = np.zeros(n_groups, dtype=bool)
+    movable[first] = movable[second] = True
+    movable &= ~is_plane
+    if not movable.any():
+        return target
+    # On every second row and column of the objects that may move: their share of normals aligned
+    # with, and of points on, each plane.
     plane_groups = np.flatnonzero(is_plane)
-    # Every second row and column: each group's share of normals aligned with, and of points on, each plane.
-    sampled_group = group_of_leaf[leaf[::2, ::2]].ravel()
-    sampled_normals = normals[::2, ::2].reshape(-1, 3)
-    sampled_points = frame.xyz[::2, ::2].reshape(-1, 3).astype(np.float64)
-    sampled_count = np.maximum(np.bincount(sampled_group, minlength=n_groups), 1)
+    column = np.full(n_groups, -1)
+    column[plane_groups] = np.arange(len(plane_groups))
+    sampled_group = group[::2, ::2].ravel()
+    sampled = np.flatnonzero(movable[sampled_group])
+    sampled_group = sampled_group[sampled]
+    sampled_normals = normals[::2, ::2].reshape(-1, 3)[sampled]
+    sampled_points = frame.xyz[::2, ::2].reshape(-1, 3)[sampled].astype(np.float64)
     cos_min = np.cos(np.deg2rad(config.duplicate_plane_angle))
     with np.errstate(invalid="ignore"):  # NaN normals and points are neither aligned nor on a plane
         tolerance = np.sqrt(config.sigma_d**2 + axial_noise(sampled_points[:, 2]) ** 2)
-        aligned, on_plane = np.zeros((n_groups, n_groups)), np.zeros((n_groups, n_groups))
-        for p in plane_groups:
-            aligned[:, p] = np.bincount(sampled_group, weights=sampled_normals @ planes[p, :3] >= cos_min, minlength=n_groups)
-            on_plane[:, p] = np.bincount(sampled_group, weights=np.abs(sampled_points @ planes[p, :3] + planes[p, 3]) <= tolerance,
-                                         minlength=n_groups)
-    same_surface = np.maximum(aligned, on_plane) / sampled_count[:, None] >= _ALIGNED_SHARE
+        share = np.zeros((n_groups, len(plane_groups)))
+        for j, p in enumerate(plane_groups):
+            aligned = sampled_normals @ planes[p, :3] >= cos_min
+            on_plane = np.abs(sampled_points @ planes[p, :3] + planes[p, 3]) <= tolerance
+            share[:, j] = np.maximum(np.bincount(sampled_group, weights=aligned, minlength=n_groups),
+                                     np.bincount(sampled_group, weights=on_plane, minlength=n_groups))
+    same_surface = share / np.maximum(np.bincount(sampled_group, minlength=n_groups), 1)[:, None] >= _ALIGNED_SHARE
     changed = True
     while changed:  # an object joined to a plane lets the objects beyond it join too
         changed = False
         for g, h in zip(np.concatenate([first, second]), np.concatenate([second, first])):
             plane = target[h]
-            if target[g] == g and not is_plane[g] and is_plane[plane] and same_surface[g, plane]:
+            if target[g] == g and movable[g] and is_plane[plane] and same_surface[g, column[plane]]:
                 target[g] = plane
                 changed = True
     return target
