@@ -575,10 +575,10 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
 
     An object group continues a plane group it borders (directly, or through objects that continue
     it) when their common contour is weak (mean UCM level at most ``_WEAK_CONTOUR``), the depth
-    across it is continuous (at least ``_CONTINUOUS_SHARE`` of its pixel pairs step by at most
-    ``_CONTINUOUS_STEP`` of the depth) and, on every second row and column, ``_ALIGNED_SHARE`` of
-    the object's normals lie within ``config.duplicate_plane_angle`` of the plane's or of its
-    points within ``sqrt(σd² + noise(z)²)`` of the plane (as Eq. 8's distance term): the same
+    across it is continuous (at least ``_CONTINUOUS_SHARE`` of its pixel pairs with depth on both
+    sides step by at most ``_CONTINUOUS_STEP`` of the depth) and, on every second row and column,
+    ``_ALIGNED_SHARE`` of the object's points have a normal within ``config.duplicate_plane_angle``
+    of the plane's or lie within ``sqrt(σd² + noise(z)²)`` of the plane (Eq. 8's distance term): the same
     surface, cut off the plane's fit by the sensor's low-frequency depth error. A thing lying on the
     surface keeps its own segment: its outline is a strong contour, or a depth step.
     """
@@ -588,22 +588,24 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
         return target
     leaf, depth = hierarchy.leaf_labels, frame.depth
     group = group_of_leaf[leaf]
-    sides, steps, leaves = [], [], []
+    sides, steps, measured, leaves = [], [], [], []
     for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
                  ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
         contour = group[a] != group[b]
         za, zb = depth[a][contour], depth[b][contour]
         with np.errstate(invalid="ignore"):  # NaN (no depth) never meets
             steps.append(np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb))
+        measured.append(np.isfinite(za) & np.isfinite(zb))
         sides.append(np.stack([group[a][contour], group[b][contour]]))
         leaves.append(np.stack([leaf[a][contour], leaf[b][contour]]))
-    sides, meets, leaves = np.concatenate(sides, axis=1), np.concatenate(steps), np.concatenate(leaves, axis=1)
+    sides, leaves = np.concatenate(sides, axis=1), np.concatenate(leaves, axis=1)
+    meets, measured = np.concatenate(steps), np.concatenate(measured)
     if not sides.shape[1]:
         return target
     level = hierarchy.altitudes[hierarchy.tree.lowest_common_ancestor(leaves[0], leaves[1])]
     key = np.minimum(sides[0], sides[1]).astype(np.int64) * n_groups + np.maximum(sides[0], sides[1])
     pairs, index, length = np.unique(key, return_inverse=True, return_counts=True)
-    meet_share = np.bincount(index, weights=meets) / length
+    meet_share = np.bincount(index, weights=meets) / np.maximum(np.bincount(index, weights=measured), 1)
     mean_level = np.bincount(index, weights=level) / length
     candidate = (meet_share >= _CONTINUOUS_SHARE) & (mean_level <= _WEAK_CONTOUR)
     first, second = np.divmod(pairs[candidate], n_groups)
@@ -633,7 +635,9 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
             on_plane = np.abs(sampled_points @ planes[p, :3] + planes[p, 3]) <= tolerance
             share[:, j] = np.maximum(np.bincount(sampled_group, weights=aligned, minlength=n_groups),
                                      np.bincount(sampled_group, weights=on_plane, minlength=n_groups))
-    same_surface = share / np.maximum(np.bincount(sampled_group, minlength=n_groups), 1)[:, None] >= _ALIGNED_SHARE
+    with_point = np.isfinite(sampled_points).all(axis=1)
+    points = np.maximum(np.bincount(sampled_group, weights=with_point, minlength=n_groups), 1)
+    same_surface = share / points[:, None] >= _ALIGNED_SHARE
     changed = True
     while changed:  # an object joined to a plane lets the objects beyond it join too
         changed = False
