@@ -12,7 +12,8 @@ Generated sequences (``scenecut3d.synthetic.sequence(seed, n_frames)``), per seq
   pixels or more), the share of those frames in which the global id most of its pixels carry is
   the id it carries most often; the mean over instances;
 * **cost**: median ms per frame of fusion alone (TSDF, look-up, association, votes) and of the
-  segmentation in the same run, and their ratio.
+  segmentation in the same run, and their ratio; also the mean (which a slow frame, such as one
+  that grows the voxel grid, raises) and both per part.
 
 ``--icl PATH`` also fuses the ICL-NUIM living room (every ``--stride``-th frame) into
 ``benchmarks/results/fusion_icl/`` and writes ``docs/fusion_livingroom.png``: for its first and
@@ -93,8 +94,10 @@ def run_generated(seed: int, n_frames: int, width: int, height: int, config: Fus
             "per_frame_ssc": float(np.mean(ssc)), "fused_per_frame_ssc": float(np.mean(fused_ssc)),
             "covering_3d": float(covering), "id_consistency": consistency,
             "least_consistent": {seq.names[t]: v for t, v in worst},
-            "fusion_ms": 1000 * median(fusion_times), "segmentation_ms": 1000 * median(seg_times),
-            "parts_ms": {k: 1000 * median([t[k] for t in fused.timings]) for k in PARTS}}
+            "fusion_ms": 1000 * median(fusion_times), "fusion_mean_ms": 1000 * float(np.mean(fusion_times)),
+            "segmentation_ms": 1000 * median(seg_times), "mesh_vertices": len(mesh.vertices),
+            "parts_ms": {k: 1000 * median([t[k] for t in fused.timings]) for k in PARTS},
+            "parts_mean_ms": {k: 1000 * float(np.mean([t[k] for t in fused.timings])) for k in PARTS}}
 
 
 def half_size(image: np.ndarray) -> np.ndarray:
@@ -128,7 +131,10 @@ def run_icl(path: Path, stride: int, max_frames: int | None, config: FusionConfi
     big = sorted(fused.instances, key=lambda i: -i.voxel_count)[:12]
     return {"frames": len(refs), "stride": stride, "instances": len(fused.instances),
             "planes": sum(i.kind == "plane" for i in fused.instances),
-            "fusion_ms": 1000 * median([t["fusion"] for t in fused.timings]), "segmentation_ms": 1000 * median(seg_times),
+            "fusion_ms": 1000 * median([t["fusion"] for t in fused.timings]),
+            "fusion_mean_ms": 1000 * float(np.mean([t["fusion"] for t in fused.timings])),
+            "segmentation_ms": 1000 * median(seg_times), "blocks": fused._voxels.block_count(),
+            "capacity": fused._voxels.grid.hashmap().capacity(),
             "parts_ms": {k: 1000 * median([t[k] for t in fused.timings]) for k in PARTS},
             "largest": [{"id": i.id, "kind": i.kind, "voxels": i.voxel_count, "frames": len(i.frames),
                          "plane": None if i.plane is None else np.round(i.plane, 3).tolist(),
@@ -162,18 +168,20 @@ def main(argv=None) -> int:
                   f"(segmentation {r['segmentation_ms']:.0f} ms)", flush=True)
         rows = [[r["seed"], r["true_instances"], r["map_instances"], r["map_instances_3plus_frames"],
                  f"{r['per_frame_ssc']:.3f}", f"{r['fused_per_frame_ssc']:.3f}", f"{r['covering_3d']:.3f}",
-                 f"{r['id_consistency']:.3f}", f"{r['fusion_ms']:.0f}", f"{r['segmentation_ms']:.0f}",
-                 f"{r['fusion_ms'] / r['segmentation_ms']:.2f}"] for r in results["generated"]]
+                 f"{r['id_consistency']:.3f}", r["mesh_vertices"], f"{r['fusion_ms']:.0f}", f"{r['fusion_mean_ms']:.0f}",
+                 f"{r['segmentation_ms']:.0f}", f"{r['fusion_ms'] / r['segmentation_ms']:.2f}"] for r in results["generated"]]
         print_table(f"generated sequences, {args.frames} frames of {args.size}, voxel {args.voxel} m",
                     ["seed", "true inst.", "map inst.", "map inst. ≥3 frames", "per-frame SSC", "fused per-frame SSC",
-                     "3D covering", "id consistency", "fusion ms", "segmentation ms", "ratio"], rows)
-        print_table("fusion time per frame by part, median ms", ["seed", *PARTS],
-                    [[r["seed"], *(f"{r['parts_ms'][k]:.0f}" for k in PARTS)] for r in results["generated"]])
+                     "3D covering", "id consistency", "mesh vertices", "fusion ms", "fusion mean ms", "segmentation ms",
+                     "ratio"], rows)
+        print_table("fusion time per frame by part, median / mean ms", ["seed", *PARTS],
+                    [[r["seed"], *(f"{r['parts_ms'][k]:.0f} / {r['parts_mean_ms'][k]:.0f}" for k in PARTS)]
+                     for r in results["generated"]])
     if args.icl is not None:
         results["icl"] = run_icl(args.icl, args.stride, args.max_frames, config, cut, args.out / "fusion_icl", args.picture)
         r = results["icl"]
         print(f"\nICL living room: {r['frames']} frames (stride {r['stride']}), {r['instances']} instances "
-              f"({r['planes']} planes), fusion {r['fusion_ms']:.0f} ms/frame ("
+              f"({r['planes']} planes), fusion {r['fusion_ms']:.0f} ms/frame (mean {r['fusion_mean_ms']:.0f}; "
               + ", ".join(f"{k} {v:.0f}" for k, v in r["parts_ms"].items()) + f"), segmentation {r['segmentation_ms']:.0f} ms")
         print_table("largest instances", ["id", "kind", "voxels", "frames", "plane", "centroid"],
                     [[i["id"], i["kind"], i["voxels"], i["frames"], i["plane"], i["centroid"]] for i in r["largest"]])

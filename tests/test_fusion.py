@@ -57,9 +57,9 @@ def oracle(seq, split=None):
     return segment, frames
 
 
-def fuse_oracle(seq, split=None):
+def fuse_oracle(seq, split=None, config=CONFIG):
     segment, frames = oracle(seq, split)
-    fused = InstanceMap(CONFIG, segmenter=segment)
+    fused = InstanceMap(config, segmenter=segment)
     for frame, pose in zip(frames, seq.poses):
         fused.integrate(frame, pose)
     return fused
@@ -119,6 +119,58 @@ def test_fragments_merge_and_earlier_frames_follow(seq):
     # frame 0 saw two segments; the later frames showed one surface, and the map merged them
     assert len(np.unique(first[first > 0])) == 1
     assert len(set(majority_ids(fused, seq, "table_top"))) == 1
+
+
+def test_the_map_survives_growth_past_its_capacity(seq):
+    reference = fuse_oracle(seq, config=CONFIG.replace(block_count=100_000))
+    fused = fuse_oracle(seq, config=CONFIG.replace(block_count=8))  # grows (moving every block) several times
+    capacity = fused._voxels.hashmap.capacity()
+    assert capacity > 8 and capacity < reference._voxels.hashmap.capacity()
+    assert fused._voxels.block_count() == reference._voxels.block_count()
+    for k in range(len(seq.scenes)):
+        np.testing.assert_array_equal(fused.labels_for(k), reference.labels_for(k))
+    summary = [(i.id, i.kind, i.frames, i.voxel_count) for i in fused.instances]
+    assert summary == [(i.id, i.kind, i.frames, i.voxel_count) for i in reference.instances] and len(summary) > 5
+    # the automatic capacity, sized from the first frame, holds this short path without growing
+    segment, frames = oracle(seq)
+    auto = InstanceMap(CONFIG, segmenter=segment)
+    auto.integrate(frames[0], seq.poses[0])
+    first = auto._voxels.hashmap.capacity()
+    assert first >= 3 * auto._voxels.block_count()
+    for frame, pose in zip(frames[1:], seq.poses[1:]):
+        auto.integrate(frame, pose)
+    assert auto._voxels.hashmap.capacity() == first
+    np.testing.assert_array_equal(auto.labels_for(3), reference.labels_for(3))
+
+
+def test_instances_seen_in_few_frames_are_left_out_of_the_summary(seq, tmp_path):
+    every = fuse_oracle(seq, config=CONFIG.replace(min_frames=1))
+    fused = fuse_oracle(seq, config=CONFIG.replace(min_frames=3))
+    rare = {i.id for i in every.instances if len(i.frames) < 3}
+    assert rare  # the path shows at least one instance in fewer than 3 of its 4 frames
+    kept = [(i.id, i.kind, i.frames, i.voxel_count) for i in every.instances if i.id not in rare]
+    assert [(i.id, i.kind, i.frames, i.voxel_count) for i in fused.instances] == kept
+    ids = {i.id for i in fused.instances}
+    labels = fused.mesh().vertex_attributes["instance"]
+    assert set(np.unique(labels)) - {0} <= ids
+    assert np.isin(every.mesh().vertex_attributes["instance"], list(rare)).any()
+    for k in range(len(seq.scenes)):  # the frames keep every id
+        np.testing.assert_array_equal(fused.labels_for(k), every.labels_for(k))
+    summary = json.loads(fused.export(tmp_path / "out")["instances"].read_text())
+    assert {e["id"] for e in summary["instances"]} == ids and summary["config"]["min_frames"] == 3
+    with pytest.raises(ValueError, match="min_frames must be >= 1"):
+        FusionConfig(min_frames=0)
+
+
+@pytest.mark.parametrize("resolution", [4, 16])
+def test_block_resolution(seq, resolution):
+    fused = fuse_oracle(seq, config=CONFIG.replace(block_resolution=resolution))
+    ids = majority_ids(fused, seq, "floor")
+    assert len(ids) == len(seq.scenes) and len(set(ids)) == 1, ids
+    # every labelled voxel is found again at its centre (the flat index of a voxel in blocks of this size)
+    centres, labels = fused._voxels.labelled_voxels(CONFIG.min_weight)
+    assert len(labels) > 100
+    np.testing.assert_array_equal(fused._voxels.labels_at(centres)[0], labels)
 
 
 def test_real_pipeline_keeps_the_large_surfaces(seq, fused_scenecut):
@@ -224,6 +276,14 @@ def test_frames_of_different_sizes(seq):
         InstanceMap({"voxel_size": 0.01})
     with pytest.raises(ValueError, match="sdf_trunc"):
         FusionConfig(voxel_size=0.05, sdf_trunc=0.01)
+    for bad, error, needle in [(dict(block_resolution=1), ValueError, "block_resolution must be >= 2"),
+                               (dict(block_resolution=32), ValueError, "block_resolution must be <= 16"),
+                               (dict(block_resolution="8"), TypeError, "block_resolution must be an integer"),
+                               (dict(block_count=0), ValueError, "block_count must be >= 1"),
+                               (dict(block_count=2.5), TypeError, "block_count must be an integer")]:
+        with pytest.raises(error, match=needle):
+            FusionConfig(**bad)
+    assert FusionConfig().block_count is None and FusionConfig(block_count=500).block_count == 500
 
 
 def write_icl(seq, root, with_trajectory=True):

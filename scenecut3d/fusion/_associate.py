@@ -205,20 +205,24 @@ class Registry:
         return assigned
 
     def _record(self, frame_index, seg, assigned, n_s) -> None:
+        # the points by segment, each segment's in their original order (one stable sort, not a mask per segment)
+        order = np.argsort(seg.index, kind="stable")
+        ends = np.cumsum(n_s)
         for r, gid in enumerate(assigned):
             if not gid:
                 continue
             record = self.records[int(gid)]
             record.frames.add(frame_index)
-            pts = seg.points[seg.index == r]
+            pts = seg.points[order[ends[r] - n_s[r]:ends[r]]]
+            total, outer = pts.sum(axis=0), pts.T @ pts
             record.all_n += len(pts)
-            record.all_s = record.all_s + pts.sum(axis=0)
-            record.all_ss = record.all_ss + pts.T @ pts
+            record.all_s = record.all_s + total
+            record.all_ss = record.all_ss + outer
             if seg.kinds[r] == "plane":
                 record.plane_points += n_s[r]
                 record.n += len(pts)
-                record.s = record.s + pts.sum(axis=0)
-                record.ss = record.ss + pts.T @ pts
+                record.s = record.s + total
+                record.ss = record.ss + outer
                 if len(pts):
                     record.lo, record.hi = np.minimum(record.lo, pts.min(axis=0)), np.maximum(record.hi, pts.max(axis=0))
             else:
@@ -256,13 +260,17 @@ class Registry:
         objects = np.array([seg.kinds[r] != "plane" and n_s[r] >= cfg.min_points for r in range(len(n_s))], bool)
         if not objects.any():
             return out
+        of_objects = objects[seg.index]  # only the object segments' points are tested
+        points, index = seg.points[of_objects], seg.index[of_objects]
         for c in np.flatnonzero((present > 0) & (n_m >= cfg.min_points)):
             record = self.records.get(int(present[c]))
-            if record is None or record.kind != "plane" or record.plane() is None:
+            if record is None or record.kind != "plane":
                 continue
             plane = record.plane()
-            near = np.abs(seg.points @ plane[:3] + plane[3]) <= cfg.plane_distance
-            share = np.bincount(seg.index, weights=near, minlength=len(n_s)) / np.maximum(n_s, 1)
+            if plane is None:
+                continue
+            near = np.abs(points @ plane[:3] + plane[3]) <= cfg.plane_distance
+            share = np.bincount(index, weights=near, minlength=len(n_s)) / np.maximum(n_s, 1)
             inside = np.all((centres >= record.lo - 0.1) & (centres <= record.hi + 0.1), axis=1)
             take = objects & inside & (share >= 0.9) & (share > best)
             out[take], best[take] = record.id, share[take]

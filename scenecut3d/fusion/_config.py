@@ -44,8 +44,21 @@ class FusionConfig:
     merge_frames : int
         Two instances merge after this many frames in which one segment covered both, and more
         such frames than frames that showed them as separate segments (default 2; 1 for coplanar planes).
-    block_count : int
-        Voxel blocks (8³ voxels) allocated up front; the grid grows beyond it, at a cost (default 4000).
+    min_frames : int
+        The map's summary (:attr:`InstanceMap.instances`, ``instances.json``, the GLB and the mesh's
+        ``instance`` labels) leaves out instances seen in fewer frames, the fragments a frame's segmentation
+        made once (default 2; 1 keeps all). Their surface takes its neighbours' instance on the mesh; the
+        frames' labels (:meth:`InstanceMap.labels_for`, ``labels/*.png``) keep every id. On generated 8-frame
+        paths, 2 leaves 15–21 of 45–68 instances (15 true ones), keeps all but one of those with 500 voxels
+        or more and raises the 3-D covering by 0.003–0.014; 3 or more starts to drop objects seen late.
+    block_resolution : int
+        Voxels per edge of the grid's blocks (2 to 16, default 8). The grid allocates, and every frame integrates,
+        whole blocks, those Open3D finds along every fourth pixel's ray: smaller blocks hold and integrate fewer
+        voxels but leave holes where those rays are sparse on the surface (at 4, 14–15 % fewer mesh vertices on
+        generated paths at 1 cm), larger ones integrate more voxels.
+    block_count : int or None
+        Blocks allocated up front; None (default): three times the first frame's blocks. The grid grows, at least
+        doubling, when a frame needs more; a growth copies the whole map (1–3 s for a room at 1 cm).
     """
 
     voxel_size: float = 0.01
@@ -59,7 +72,9 @@ class FusionConfig:
     plane_angle_deg: float = 10.0
     plane_distance: float = 0.05
     merge_frames: int = 2
-    block_count: int = 4000
+    min_frames: int = 2
+    block_resolution: int = 8
+    block_count: int | None = None
 
     def __post_init__(self):
         for name in ("voxel_size", "sdf_trunc", "depth_max", "plane_distance"):
@@ -69,8 +84,13 @@ class FusionConfig:
             object.__setattr__(self, name, number(getattr(self, name), name, positive=True, maximum=1.0))
         object.__setattr__(self, "plane_angle_deg", number(self.plane_angle_deg, "plane_angle_deg", positive=True,
                                                             maximum=90.0))
-        for name in ("label_stride", "min_points", "merge_frames", "block_count"):
+        for name in ("label_stride", "min_points", "merge_frames", "min_frames"):
             object.__setattr__(self, name, integer(getattr(self, name), name, minimum=1))
+        object.__setattr__(self, "block_resolution", integer(self.block_resolution, "block_resolution", minimum=2))
+        if self.block_resolution > 16:
+            raise ValueError(f"block_resolution must be <= 16, got {self.block_resolution}")
+        if self.block_count is not None:
+            object.__setattr__(self, "block_count", integer(self.block_count, "block_count", minimum=1))
         if self.sdf_trunc < self.voxel_size:
             raise ValueError(f"sdf_trunc ({self.sdf_trunc} m) must be at least voxel_size ({self.voxel_size} m)")
 

@@ -59,7 +59,7 @@ class InstanceMap:
         self.config = config or FusionConfig()
         self._segmenter, self._segmentation_config = segmenter, segmentation_config
         self._voxels = VoxelMap(self.config.voxel_size, self.config.sdf_trunc, self.config.depth_max,
-                                self.config.block_count)
+                                self.config.block_resolution, self.config.block_count)
         self._registry = Registry(self.config)
         self._frames: list = []  # per frame: (uint16 segment labels, segment id -> global id at the time, name)
         self._shape = None
@@ -134,12 +134,14 @@ class InstanceMap:
         rays = world - translation
         rays /= np.linalg.norm(rays, axis=1, keepdims=True)
         reach = int(np.ceil(cfg.sdf_trunc / cfg.voxel_size))
-        before, _ = self._voxels.labels_at(world, rays, reach, corners=False)
+        flat = self._voxels.flat_of(world)
+        before, _ = self._voxels.labels_at(world, rays, reach, corners=False, flat=flat)
         before = self._registry.resolve(before)
         t_lookup = time.perf_counter() - lap
 
         lap = time.perf_counter()
         depth = np.nan_to_num(frame.depth, nan=0.0)
+        capacity = self._voxels.hashmap.capacity()
         self._voxels.integrate(depth, frame.color, frame.intrinsics.matrix, pose)
         t_tsdf = time.perf_counter() - lap
 
@@ -162,7 +164,11 @@ class InstanceMap:
         t_associate = time.perf_counter() - lap
 
         lap = time.perf_counter()
-        self._voxels.vote(world[keep], assigned[point_segment[keep]].astype(np.int32), self._registry.root)
+        # the points' voxels: those allocated before keep their place unless the grid grew (and moved every block)
+        flat = flat[keep]
+        redo = slice(None) if self._voxels.hashmap.capacity() != capacity else flat < 0
+        flat[redo] = self._voxels.flat_of(world[keep][redo])
+        self._voxels.vote(flat, assigned[point_segment[keep]].astype(np.int32), self._registry.root)
         t_vote = time.perf_counter() - lap
 
         lut = np.zeros(len(lut_index), np.int32)
@@ -203,7 +209,7 @@ class InstanceMap:
 
     @property
     def instances(self) -> list:
-        """The map's instances (:class:`~scenecut3d.fusion.Instance`), by id."""
+        """The map's instances (:class:`~scenecut3d.fusion.Instance`) seen in at least ``config.min_frames`` frames, by id."""
         return self._summary()[1]
 
     def mesh(self):

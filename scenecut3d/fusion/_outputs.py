@@ -128,6 +128,8 @@ def summarise(fused):
     import trimesh
 
     cfg, registry = fused.config, fused._registry
+    shown = np.zeros(len(registry.root), bool)  # the instances seen in at least min_frames frames
+    shown[[gid for gid, record in registry.records.items() if len(record.frames) >= cfg.min_frames]] = True
     centres, labels = fused._voxels.labelled_voxels(cfg.min_weight)
     labels = registry.resolve(labels)
     t_mesh = fused._voxels.mesh(cfg.min_weight)
@@ -137,7 +139,8 @@ def summarise(fused):
         faces = t_mesh.triangle.indices.numpy().astype(np.int64)
         colors = np.clip(t_mesh.vertex.colors.numpy(), 0, 1) * 255 if "colors" in t_mesh.vertex else \
             np.full((len(vertices), 3), 200.0)
-        vertex_labels = _fill(registry.resolve(fused._voxels.labels_at(vertices)[0]), faces)
+        vertex_labels = registry.resolve(fused._voxels.labels_at(vertices)[0])
+        vertex_labels = _fill(np.where(shown[vertex_labels], vertex_labels, 0), faces)
         colors = np.concatenate([np.rint(colors).astype(np.uint8), np.full((len(vertices), 1), 255, np.uint8)], axis=1)
         mesh = trimesh.Trimesh(vertices, faces, vertex_colors=colors, process=False)
         mesh.vertex_attributes["instance"] = vertex_labels.astype(np.int32)
@@ -146,6 +149,8 @@ def summarise(fused):
     vertex_counts = np.bincount(vertex_labels, minlength=len(registry.root))
     instances = []
     for gid, record in sorted(registry.records.items()):
+        if not shown[gid]:
+            continue
         lo = np.searchsorted(labels[order], gid, side="left")
         hi = np.searchsorted(labels[order], gid, side="right")
         points = centres[order[lo:hi]]
