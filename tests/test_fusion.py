@@ -309,6 +309,14 @@ def test_cli_fuse(seq, tmp_path, capsys):
     summary = json.loads((out / "instances.json").read_text())
     assert summary["frames"] == ["0000", "0001", "0002"] and summary["n_planes"] >= 2
     assert len(list((out / "labels").iterdir())) == 3
+    every = tmp_path / "every"
+    assert main(["fuse", str(tmp_path / "icl"), "-o", str(every), "--voxel", "0.03", "--max-frames", "3", "--min-frames", "1"]) == 0
+    capsys.readouterr()
+    kept = json.loads((every / "instances.json").read_text())["instances"]
+    assert {i["id"] for i in summary["instances"]} <= {i["id"] for i in kept}
+    assert min(len(i["frames"]) for i in summary["instances"]) >= 2
+    assert main(["fuse", str(tmp_path / "icl"), "-o", str(tmp_path / "bad"), "--min-frames", "0"]) == 2
+    assert "--min-frames" in capsys.readouterr().err
 
     write_icl(seq, tmp_path / "flat", with_trajectory=False)
     assert main(["fuse", str(tmp_path / "flat"), "-o", str(tmp_path / "out2")]) == 2
