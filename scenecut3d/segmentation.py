@@ -657,8 +657,9 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     Nodes that took the same candidate plane become one surface, refitted on all its points but
     those of absorbed small regions (:attr:`Hierarchy.scored_labels`); a surface that ends up too
     small or not flat enough for a plane (:func:`~scenecut3d.energies.large_enough_plane`,
-    :func:`~scenecut3d.energies.flat_enough`, as for the candidates) is reported as an object. A
-    selected node without a single valid point (a region the sensor saw no depth in) is no
+    :func:`~scenecut3d.energies.flat_enough`, as for the candidates) is reported as an object. An
+    object that continues a plane across a weak contour joins it (:func:`_plane_continuations`; the
+    plane keeps the equation fitted on its own points). A selected node without a single valid point (a region the sensor saw no depth in) is no
     segment: each of its pixels joins the segment of the nearest pixel that has one, and the node
     is in no segment's ``nodes``.
     """
