@@ -3,7 +3,8 @@
 The selected nodes of the cut become segments: nodes labelled with the same candidate plane merge
 into one surface (a floor split by chairs is one segment), and so does a node that continues such a
 surface across a weak contour (a table's far end, bent away from the plane by the sensor's depth
-distortion); every other selected node is an object.
+distortion, or a table top cut in two planes by a band of texture); every other selected node is
+an object.
 """
 
 from __future__ import annotations
@@ -571,10 +572,10 @@ _ALIGNED_SHARE = 0.8
 
 def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, group_of_leaf: np.ndarray,
                          planes: np.ndarray, is_plane: np.ndarray, config: SceneCutConfig) -> np.ndarray:
-    """(G,) the group whose segment each group's pixels join: its own, or the plane an object continues.
+    """(G,) the group whose segment each group's pixels join: its own, or the plane it continues.
 
-    An object group continues a plane group it borders (directly, or through objects that continue
-    it) when their common contour is weak (mean UCM level at most ``_WEAK_CONTOUR``), the depth
+    An object group, or a plane group smaller than its neighbour, continues a plane group it borders
+    (directly, or through groups that continue it) when their common contour is weak (mean UCM level at most ``_WEAK_CONTOUR``), the depth
     across it is continuous (at least ``_CONTINUOUS_SHARE`` of its pixel pairs with depth on both
     sides step by at most ``_CONTINUOUS_STEP`` of the depth) and, on every second row and column,
     ``_ALIGNED_SHARE`` of the object's points have a normal within ``config.duplicate_plane_angle``
@@ -611,17 +612,18 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
     first, second = np.divmod(pairs[candidate], n_groups)
     by_length = np.argsort(-length[candidate], kind="stable")
     first, second = first[by_length], second[by_length]
+    sampled_group = group[::2, ::2].ravel()
+    size = np.bincount(sampled_group, minlength=n_groups)  # a plane continues a larger one only
     movable = np.zeros(n_groups, dtype=bool)
-    movable[first] = movable[second] = True
-    movable &= ~is_plane
+    for g, h in ((first, second), (second, first)):
+        movable[g[~is_plane[g] | (is_plane[h] & (size[g] < size[h]))]] = True
     if not movable.any():
         return target
-    # On every second row and column of the objects that may move: their share of normals aligned
+    # On every second row and column of the groups that may move: their share of normals aligned
     # with, and of points on, each plane.
     plane_groups = np.flatnonzero(is_plane)
     column = np.full(n_groups, -1)
     column[plane_groups] = np.arange(len(plane_groups))
-    sampled_group = group[::2, ::2].ravel()
     sampled = np.flatnonzero(movable[sampled_group])
     sampled_group = sampled_group[sampled]
     sampled_normals = normals[::2, ::2].reshape(-1, 3)[sampled]
@@ -643,7 +645,8 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
         changed = False
         for g, h in zip(np.concatenate([first, second]), np.concatenate([second, first])):
             plane = target[h]
-            if target[g] == g and movable[g] and is_plane[plane] and same_surface[g, column[plane]]:
+            if (target[g] == g and movable[g] and is_plane[plane] and plane != g
+                    and (not is_plane[g] or size[g] < size[plane]) and same_surface[g, column[plane]]):
                 target[g] = plane
                 changed = True
     return target
@@ -658,8 +661,8 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     those of absorbed small regions (:attr:`Hierarchy.scored_labels`); a surface that ends up too
     small or not flat enough for a plane (:func:`~scenecut3d.energies.large_enough_plane`,
     :func:`~scenecut3d.energies.flat_enough`, as for the candidates) is reported as an object. An
-    object that continues a plane across a weak contour joins it (:func:`_plane_continuations`; the
-    plane keeps the equation fitted on its own points). A selected node without a single valid point (a region the sensor saw no depth in) is no
+    object, or a smaller plane, that continues a plane across a weak contour joins it
+    (:func:`_plane_continuations`; the plane keeps the equation fitted on its own points). A selected node without a single valid point (a region the sensor saw no depth in) is no
     segment: each of its pixels joins the segment of the nearest pixel that has one, and the node
     is in no segment's ``nodes``.
     """

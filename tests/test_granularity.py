@@ -154,7 +154,7 @@ def test_flat_enough_follows_the_sensor_noise_at_the_surface_depth():
 
 # -- a surface continued across a weak contour ----------------------------------------------------
 
-def _continuation_case(line_strength=0.1, step=0.0):
+def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False):
     """A table whose far rows bend away from its plane (as a depth camera's low-frequency error
     bends them), split from it by a contour of ``line_strength``, with a 2 cm book on it."""
     from scenecut3d.boundary import BoundaryMap
@@ -192,7 +192,12 @@ def _continuation_case(line_strength=0.1, step=0.0):
     normal = np.linalg.svd(x - x.mean(axis=0))[2][2]
     normal *= -np.sign(normal @ x.mean(axis=0))  # toward the camera
     planes = np.array([[*normal, -normal @ x.mean(axis=0)], [np.nan] * 4, [np.nan] * 4])
-    return _plane_continuations(frame, normals, hierarchy, group_of_leaf, planes, np.array([True, False, False]),
+    if far_is_plane:  # the far end as a plane of its own, fitted on its points
+        y = frame.xyz[hierarchy.leaf_labels == region["far"]].astype(np.float64)
+        far_normal = np.linalg.svd(y - y.mean(axis=0))[2][2]
+        far_normal *= -np.sign(far_normal @ y.mean(axis=0))
+        planes[1] = [*far_normal, -far_normal @ y.mean(axis=0)]
+    return _plane_continuations(frame, normals, hierarchy, group_of_leaf, planes, np.array([True, far_is_plane, False]),
                                 SceneCutConfig())
 
 
@@ -203,3 +208,9 @@ def test_the_far_end_of_a_bent_table_continues_it_and_a_book_on_it_does_not():
 def test_a_strong_contour_or_a_depth_step_keeps_a_surface_apart():
     np.testing.assert_array_equal(_continuation_case(line_strength=0.8), [0, 1, 2])
     np.testing.assert_array_equal(_continuation_case(step=0.03), [0, 1, 2])
+
+
+def test_a_table_top_cut_in_two_planes_by_a_weak_contour_is_one_plane():
+    target = _continuation_case(far_is_plane=True)
+    assert target[0] == target[1] and target[2] == 2  # the smaller plane joins the larger; the book stays
+    np.testing.assert_array_equal(_continuation_case(line_strength=0.8, far_is_plane=True), [0, 1, 2])
