@@ -164,7 +164,7 @@ class NodeScores:
 
 
 def _moment_matrix(m: RegionMoments) -> np.ndarray:
-    """(R, 38) float64: the moments of every region in one row, so that ``hg.accumulate_sequential`` sums them up the tree."""
+    """(R, 38) float64: each region's moments in one row, for ``hg.accumulate_sequential`` to sum up the tree."""
     return np.concatenate(
         [m.count[:, None], m.sum_x, m.sum_xx.reshape(-1, 9), m.count_n[:, None], m.sum_n,
          m.sum_nn.reshape(-1, 9), m.sum_c, m.sum_cc, m.sum_z3[:, None], m.sum_image], axis=1
