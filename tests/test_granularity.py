@@ -185,7 +185,7 @@ def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False):
     region = {name: hierarchy.leaf_labels[row, col] for name, (row, col) in
               {"table": (110, 20), "far": (10, 20), "book": (90, 80)}.items()}
     assert len(set(region.values())) == 3
-    group_of_leaf = np.full(hierarchy.n_leaves, 2, np.int64)  # contour pixels join the table
+    group_of_leaf = np.zeros(hierarchy.n_leaves, np.int64)  # any other watershed region is table
     group_of_leaf[region["table"]], group_of_leaf[region["far"]], group_of_leaf[region["book"]] = 0, 1, 2
     table = (hierarchy.leaf_labels == region["table"]) & ~book
     x = frame.xyz[table].astype(np.float64)
