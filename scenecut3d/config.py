@@ -35,10 +35,13 @@ class SceneCutConfig:
     l_mid, sigma_l : float
         Level prior of the objectness, Eq. 7: ``exp(-(l_R - l_mid)² / σl²)``. Paper: 0.3 and 0.2.
     min_plane_inliers : int
-        A node becomes a plane candidate only with at least this many valid points. Paper: 5000,
-        stated for 640×480 frames; scaled by ``H·W / 640·480`` for other sizes (see :meth:`scaled`).
+        A node becomes a plane candidate only with at least this many pixels; those the sensor saw
+        no depth in count (a dark or glossy wall), the fit being judged by its points' flatness and
+        normals. Paper: 5000 valid points, stated for 640×480 frames; scaled by ``H·W / 640·480``
+        for other sizes (see :meth:`scaled`). PCL's proposals need this many inliers.
     min_plane_area : float
-        Smallest plane, in m² (area on the plane, from the pixels' footprints), unless it spans
+        Smallest plane, in m² (area on the plane, from the pixels' footprints, those without depth
+        at the points' mean footprint: :func:`~scenecut3d.energies.visible_area`), unless it spans
         ``min_plane_share`` of the image. Paper: 0.5; ours: 0.25, a small table top (0.5 m × 0.5 m),
         which the paper's value reported as an object.
     min_plane_share : float

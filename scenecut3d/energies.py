@@ -20,7 +20,7 @@ from .geometry import RegionMoments, detect_planes, region_moments
 from .hierarchy import Hierarchy
 from .sensor import axial_noise
 
-__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone", "large_enough_plane", "flat_enough", "image_spread"]
+__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone", "large_enough_plane", "visible_area", "flat_enough", "image_spread"]
 
 
 def hsv_cone(rgb: np.ndarray) -> np.ndarray:
@@ -187,6 +187,7 @@ class _PlanePool:
     planes: np.ndarray
     own: RegionMoments
     source_node: np.ndarray  # the proposing node, −1 for PCL's multi-plane segmentation
+    pixels: np.ndarray  # pixels of the region each was fitted on, with depth or not
 
 
 def image_spread(moments: RegionMoments, shape: tuple[int, int]) -> np.ndarray:
@@ -247,7 +248,7 @@ def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels
     n_groups = int(group.max()) + 1 if len(group) else 0
     own = pieces.sum_groups(group, n_groups)
     plane_normals, offsets, _ = own.fit_planes()
-    return _PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, np.full(n_groups, -1))
+    return _PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, np.full(n_groups, -1), own.count)
 
 
 def flat_enough(moments: RegionMoments, rms: np.ndarray, config: SceneCutConfig) -> np.ndarray:
@@ -258,17 +259,27 @@ def flat_enough(moments: RegionMoments, rms: np.ndarray, config: SceneCutConfig)
         return rms <= config.max_plane_rms + 2 * axial_noise(rms_z)
 
 
-def large_enough_plane(moments: RegionMoments, area: np.ndarray, frame: Frame, config: SceneCutConfig) -> np.ndarray:
-    """Whether surfaces of these moments and visible ``area`` (m²) are large enough to be planes.
+def visible_area(moments: RegionMoments, offsets: np.ndarray, pixels: np.ndarray, intrinsics) -> np.ndarray:
+    """(R,) area (m²) of each region on its plane ``n·x + d = 0``: ``Σ z³ / (fx fy |d|)`` over its
+    points (a pixel at depth z covers z² / (fx fy) m² of the image plane, divided by the cosine
+    ``|d| / z`` of the view angle), times ``pixels / points``: pixels the sensor saw no depth in
+    (a dark or glossy wall) cover the surface like those it did."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return moments.sum_z3 / (intrinsics.fx * intrinsics.fy * np.abs(offsets)) * (pixels / moments.count)
 
-    A plane needs ``min_plane_inliers`` points (scaled to the frame's size) and either
-    ``min_plane_area`` m² (the paper's absolute size) or to span ``min_plane_share`` of the image
-    (:func:`image_spread`): the size relative to what the camera sees, so that a small table seen
-    from close by, around the objects on it, is a plane.
+
+def large_enough_plane(moments: RegionMoments, pixels: np.ndarray, area: np.ndarray, frame: Frame,
+                       config: SceneCutConfig) -> np.ndarray:
+    """Whether surfaces of these moments, ``pixels`` and visible ``area`` (m², :func:`visible_area`)
+    are large enough to be planes.
+
+    A plane needs ``min_plane_inliers`` pixels (scaled to the frame's size; those without depth
+    count, as in its area) and either ``min_plane_area`` m² (the paper's absolute size) or to span
+    ``min_plane_share`` of the image (:func:`image_spread`): the size relative to what the camera
+    sees, so that a small table seen from close by, around the objects on it, is a plane.
     """
-    points = moments.count
     with np.errstate(invalid="ignore"):
-        return ((points >= config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]))
+        return ((pixels >= config.scaled("min_plane_inliers", frame.shape[0] * frame.shape[1]))
                 & ((area >= config.min_plane_area) | (image_spread(moments, frame.shape) >= config.min_plane_share)))
 
 
@@ -281,9 +292,9 @@ def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -
         squared = np.einsum("pi,pij,pj->p", n, own.sum_xx, n) + 2 * d * np.einsum("pi,pi->p", own.sum_x, n) + count * d**2
         rms = np.sqrt(np.maximum(squared, 0) / count)
         agreement = np.einsum("pi,pi->p", own.sum_n, n) / own.count_n
-        area = own.sum_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(d))
+    area = visible_area(own, d, pool.pixels, frame.intrinsics)
     ok = (
-        large_enough_plane(own, area, frame, config)
+        large_enough_plane(own, pool.pixels, area, frame, config)
         & np.isfinite(planes).all(axis=1)
         & flat_enough(own, rms, config)
         & (agreement >= config.min_plane_normal_agreement)
@@ -343,11 +354,11 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
 
     plane_normals, offsets, rms = moments.fit_planes()
     node_planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
-    pool = _PlanePool(node_planes, moments, np.arange(len(node_planes)))
+    pool = _PlanePool(node_planes, moments, np.arange(len(node_planes)), pixels)
     if proposals is not None:
         pcl = _proposal_pool(frame, normals, colors, *proposals, config)
         pool = _PlanePool(np.concatenate([pcl.planes, node_planes]), _concat_moments([pcl.own, moments]),
-                          np.concatenate([pcl.source_node, pool.source_node]))
+                          np.concatenate([pcl.source_node, pool.source_node]), np.concatenate([pcl.pixels, pixels]))
     chosen = _select_candidates(pool, config, frame)
     candidates = pool.planes[chosen]
     candidate_nodes = pool.source_node[chosen]

@@ -19,7 +19,7 @@ from scipy import ndimage as ndi
 from ._validate import positive_number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
-from .energies import NodeScores, flat_enough, large_enough_plane
+from .energies import NodeScores, flat_enough, large_enough_plane, visible_area
 from .frame import Frame
 from .hierarchy import Hierarchy
 from .labels import tint_labels
@@ -57,7 +57,8 @@ class Segment:
         For planes, ``(a, b, c, d)`` with ``a x + b y + c z + d = 0``, unit normal toward the camera
         (``d > 0``), refitted on all of the segment's points.
     area : float or None
-        For planes, the area of the visible surface in m².
+        For planes, the area of the measured surface in m²: its points' footprints on the plane
+        (pixels without depth, which the plane-size test counts, are left out).
     nodes : (k,) int64
         The hierarchy nodes that make up the segment.
     centroid : (3,) float64 or None
@@ -568,6 +569,9 @@ _WEAK_CONTOUR = 0.3
 #: Share of an object's normals within ``duplicate_plane_angle`` of a plane's, or of its points within
 #: the plane's tolerance, for it to lie on the plane's surface.
 _ALIGNED_SHARE = 0.8
+#: Points within this many σ of Eq. 8's distance term lie on a plane: the band holding 95 % of a
+#: Gaussian's samples, so that a surface whose noise is the sensor model's passes the share above.
+_ON_PLANE_SIGMAS = 2.0
 
 
 def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, group_of_leaf: np.ndarray,
@@ -575,12 +579,13 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
     """(G,) the group whose segment each group's pixels join: its own, or the plane it continues.
 
     An object group, or a plane group smaller than its neighbour, continues a plane group it borders
-    (directly, or through groups that continue it) when their common contour is weak (mean UCM level at most ``_WEAK_CONTOUR``), the depth
-    across it is continuous (at least ``_CONTINUOUS_SHARE`` of its pixel pairs with depth on both
-    sides step by at most ``_CONTINUOUS_STEP`` of the depth) and, on every second row and column,
-    ``_ALIGNED_SHARE`` of the object's points have a normal within ``config.duplicate_plane_angle``
-    of the plane's or lie within ``sqrt(σd² + noise(z)²)`` of the plane (Eq. 8's distance term): the same
-    surface, cut off the plane's fit by the sensor's low-frequency depth error. A thing lying on the
+    (directly, or through groups that continue it) when their common contour is weak (mean UCM
+    level at most ``_WEAK_CONTOUR``), the depth across it is continuous (at least
+    ``_CONTINUOUS_SHARE`` of its pixel pairs with depth on both sides step by at most
+    ``_CONTINUOUS_STEP`` of the depth) and, on every second row and column, ``_ALIGNED_SHARE`` of
+    the object's points have a normal within ``config.duplicate_plane_angle`` of the plane's or lie
+    within ``_ON_PLANE_SIGMAS`` σ of it, σ = ``sqrt(σd² + noise(z)²)`` as in Eq. 8's distance term:
+    the same surface, cut off the plane's fit by the sensor's low-frequency depth error. A thing on the
     surface keeps its own segment: its outline is a strong contour, or a depth step.
     """
     n_groups = len(is_plane)
@@ -630,7 +635,7 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
     sampled_points = frame.xyz[::2, ::2].reshape(-1, 3)[sampled].astype(np.float64)
     cos_min = np.cos(np.deg2rad(config.duplicate_plane_angle))
     with np.errstate(invalid="ignore"):  # NaN normals and points are neither aligned nor on a plane
-        tolerance = np.sqrt(config.sigma_d**2 + axial_noise(sampled_points[:, 2]) ** 2)
+        tolerance = _ON_PLANE_SIGMAS * np.sqrt(config.sigma_d**2 + axial_noise(sampled_points[:, 2]) ** 2)
         share = np.zeros((n_groups, len(plane_groups)))
         for j, p in enumerate(plane_groups):
             aligned = sampled_normals @ planes[p, :3] >= cos_min
@@ -675,9 +680,9 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     n_groups = len(keys)
     group_moments = scores.moments.take(nodes).sum_groups(group_of_node, n_groups)
     group_normals, group_offsets, group_rms = group_moments.fit_planes()
-    with np.errstate(invalid="ignore", divide="ignore"):
-        group_area = group_moments.sum_z3 / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(group_offsets))
-    is_plane = ((keys < n_candidates) & large_enough_plane(group_moments, group_area, frame, config)
+    own_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=n_groups)
+    group_area = visible_area(group_moments, group_offsets, own_pixels, frame.intrinsics)
+    is_plane = ((keys < n_candidates) & large_enough_plane(group_moments, own_pixels, group_area, frame, config)
                 & flat_enough(group_moments, group_rms, config))
     node_group = np.full(hierarchy.n_nodes, -1, dtype=np.int64)
     node_group[nodes] = group_of_node

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from scenecut3d import SceneCut, SceneCutConfig
-from scenecut3d.energies import flat_enough, image_spread, large_enough_plane
+from scenecut3d.energies import flat_enough, image_spread, large_enough_plane, visible_area
 from scenecut3d.geometry import region_moments
 from scenecut3d.frame import Frame, Intrinsics
 from scenecut3d.sensor import MIXED_PIXEL_STEP, reliable_depth
@@ -84,15 +84,47 @@ def test_a_surface_spanning_the_view_is_large_enough_to_be_a_plane():
     labels[400:480:8, 0:640] = 2  # 6400 points scattered over 80 rows: spans 17 % of the view
     frame, moments = _frame_with_regions(depth, labels)
     area = moments.count / 525.0**2
+    pixels = moments.count
     config = SceneCutConfig()
-    ok = large_enough_plane(moments, area, frame, config)
+    ok = large_enough_plane(moments, pixels, area, frame, config)
     np.testing.assert_array_equal(ok[:3], [True, False, False])
-    np.testing.assert_array_equal(large_enough_plane(moments, area, frame, config.replace(min_plane_share=0.15))[:3],
+    np.testing.assert_array_equal(large_enough_plane(moments, pixels, area, frame, config.replace(min_plane_share=0.15))[:3],
                                   [True, False, True])
     strict = config.replace(min_plane_share=1.0, min_plane_area=0.5)
-    np.testing.assert_array_equal(large_enough_plane(moments, area, frame, strict)[:3], [False, False, False])
+    np.testing.assert_array_equal(large_enough_plane(moments, pixels, area, frame, strict)[:3], [False, False, False])
     few = config.replace(min_plane_inliers=20000)
-    np.testing.assert_array_equal(large_enough_plane(moments, area, frame, few)[:3], [True, False, False])
+    np.testing.assert_array_equal(large_enough_plane(moments, pixels, area, frame, few)[:3], [True, False, False])
+    # Region 2's 6400 points cover 80 rows of the view: as pixels, enough for 20 000 inliers.
+    np.testing.assert_array_equal(large_enough_plane(moments, 8 * pixels, 8 * area, frame, few.replace(min_plane_share=0.15))[:3],
+                                  [True, True, True])
+
+
+def test_visible_area_counts_the_pixels_without_depth():
+    depth = np.full((480, 640), 2.0, dtype=np.float32)
+    depth[100:300:2] = np.nan  # a dark wall: every second row without depth
+    labels = np.full((480, 640), -1, dtype=np.int32)
+    labels[100:300, 100:400] = 0  # 200 × 300 px at 2 m, facing the camera
+    frame, moments = _frame_with_regions(depth, labels)
+    plane_offset = np.array([-2.0, 0.0])  # z = 2: n = (0, 0, 1), d = −2
+    full = 200 * 300 * 2.0**2 / 525.0**2
+    np.testing.assert_allclose(visible_area(moments, plane_offset, np.array([60000, 1]), frame.intrinsics)[0], full, rtol=1e-4)
+    np.testing.assert_allclose(visible_area(moments, plane_offset, moments.count, frame.intrinsics)[0], full / 2, rtol=1e-4)
+
+
+def test_a_room_with_dark_surfaces_keeps_its_planes():
+    """Floor, walls and table top lose the depth of half their 16 × 16 px blocks (dark or glossy
+    patches); each is still mostly one plane, not an object."""
+    scene = default_scene()
+    depth = scene.depth.copy()
+    rng = np.random.default_rng(0)
+    h, w = depth.shape
+    lost = np.kron(rng.random((h // 16 + 1, w // 16 + 1)) >= 0.5, np.ones((16, 16), bool))[:h, :w]
+    surfaces = [i for i, kind in scene.kinds.items() if kind == "plane"]
+    depth[lost & np.isin(scene.instances, surfaces)] = np.nan
+    seg = SceneCut()(Frame.from_arrays(scene.color, depth, scene.intrinsics))
+    for surface in surfaces:
+        ids, counts = np.unique(seg.labels[scene.instances == surface], return_counts=True)
+        assert seg[int(ids[counts.argmax()])].kind == "plane", scene.names[surface]
 
 
 def test_a_close_table_top_is_a_plane():
