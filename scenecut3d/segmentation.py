@@ -572,10 +572,77 @@ _ALIGNED_SHARE = 0.8
 #: Points within this many σ of Eq. 8's distance term lie on a plane: the band holding 95 % of a
 #: Gaussian's samples, so that a surface whose noise is the sensor model's passes the share above.
 _ON_PLANE_SIGMAS = 2.0
+#: Distance (px at 640 × 480) to either side of a contour at which convexity is measured.
+_CONVEX_REACH = 4
+#: Share of a contour's oriented pixel pairs that must meet convexly for two objects to be one.
+_CONVEX_SHARE = 0.5
+#: UCM level (mean boundary probability) below which a contour is more likely no boundary than one.
+_EVEN_ODDS = 0.5
+#: Fewest pixel pairs of a contour whose shares decide a union.
+_MIN_CONTOUR = 10
 
 
-def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, group_of_leaf: np.ndarray,
-                         planes: np.ndarray, is_plane: np.ndarray, config: SceneCutConfig) -> np.ndarray:
+class _Contours(NamedTuple):
+    """The pixel pairs (4-neighbours) on the contours between groups, one column each."""
+
+    sides: np.ndarray  # (2, M) group on either side
+    level: np.ndarray  # (M,) UCM level of the contour: altitude of the two leaves' lowest common ancestor
+    meets: np.ndarray  # (M,) depth continuous: a step of at most _CONTINUOUS_STEP of the depth
+    measured: np.ndarray  # (M,) depth on both sides
+    convex: np.ndarray  # (M,) the surfaces _CONVEX_REACH px to either side meet convexly
+    oriented: np.ndarray  # (M,) points and normals on both of those sides
+
+
+def _group_contours(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, group_of_leaf: np.ndarray) -> _Contours:
+    """Every contour pixel pair between the groups of ``group_of_leaf`` (leaf → group), with its
+    UCM level, depth continuity and convexity.
+
+    Convexity is LCCP's criterion (Stein et al. 2014, Eq. 3): points x₁, x₂ with normals n₁, n₂
+    toward the camera meet convexly when ``(n₁ − n₂)·(x₁ − x₂) > 0``, taken ``_CONVEX_REACH`` px
+    (at 640 × 480) to either side of the contour, beyond the normals smoothed across it.
+    """
+    leaf, depth, xyz = hierarchy.leaf_labels, frame.depth, frame.xyz
+    group = group_of_leaf[leaf]
+    h, w = group.shape
+    reach = max(1, round(_CONVEX_REACH * np.sqrt(h * w / (640 * 480))))
+    parts = []
+    for axis, (a, b) in enumerate((((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                                   ((slice(None, -1), slice(None)), (slice(1, None), slice(None))))):
+        contour = group[a] != group[b]
+        rows, cols = np.nonzero(contour)
+        za, zb = depth[a][contour], depth[b][contour]
+        if axis == 0:  # a pair (r, c) | (r, c + 1)
+            first, second = (rows, np.maximum(cols - reach + 1, 0)), (rows, np.minimum(cols + reach, w - 1))
+        else:  # (r, c) above (r + 1, c)
+            first, second = (np.maximum(rows - reach + 1, 0), cols), (np.minimum(rows + reach, h - 1), cols)
+        with np.errstate(invalid="ignore"):  # NaN (no depth, no normal) never meets, is never convex
+            meets = np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb)
+            convexity = np.einsum("ij,ij->i", normals[first] - normals[second], xyz[first] - xyz[second])
+        parts.append((np.stack([group[a][contour], group[b][contour]]), np.stack([leaf[a][contour], leaf[b][contour]]),
+                      meets, np.isfinite(za) & np.isfinite(zb), convexity > 0, np.isfinite(convexity)))
+    sides, leaves = (np.concatenate([p[k] for p in parts], axis=1) for k in (0, 1))
+    meets, measured, convex, oriented = (np.concatenate([p[k] for p in parts]) for k in (2, 3, 4, 5))
+    level = hierarchy.altitudes[hierarchy.tree.lowest_common_ancestor(leaves[0], leaves[1])] if sides.shape[1] else np.zeros(0)
+    return _Contours(sides, level, meets, measured, convex, oriented)
+
+
+def _contour_pairs(contours: _Contours, group_id: np.ndarray, n_groups: int):
+    """The group pairs that share a contour under the mapping ``group_id`` (old → current group):
+    ``(first, second, length, meet share, convex share, mean level)``, one entry per pair."""
+    sides = group_id[contours.sides]
+    apart = sides[0] != sides[1]
+    sides = sides[:, apart]
+    key = np.minimum(sides[0], sides[1]).astype(np.int64) * n_groups + np.maximum(sides[0], sides[1])
+    pairs, index, length = np.unique(key, return_inverse=True, return_counts=True)
+    total = lambda values: np.bincount(index, weights=values[apart], minlength=len(pairs))
+    meet_share = total(contours.meets) / np.maximum(total(contours.measured), 1)
+    convex_share = total(contours.convex) / np.maximum(total(contours.oriented), 1)
+    first, second = np.divmod(pairs, n_groups)
+    return first, second, length, meet_share, convex_share, total(contours.level) / np.maximum(length, 1)
+
+
+def _plane_continuations(frame: Frame, normals: np.ndarray, contours: _Contours, group_of_leaf: np.ndarray,
+                         leaf_labels: np.ndarray, planes: np.ndarray, is_plane: np.ndarray, config: SceneCutConfig) -> np.ndarray:
     """(G,) the group whose segment each group's pixels join: its own, or the plane it continues.
 
     An object group, or a plane group smaller than its neighbour, continues a plane group it borders
@@ -590,34 +657,14 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
     """
     n_groups = len(is_plane)
     target = np.arange(n_groups)
-    if not is_plane.any() or is_plane.all():
+    if not is_plane.any() or is_plane.all() or not contours.sides.shape[1]:
         return target
-    leaf, depth = hierarchy.leaf_labels, frame.depth
-    group = group_of_leaf[leaf]
-    sides, steps, measured, leaves = [], [], [], []
-    for a, b in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
-                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
-        contour = group[a] != group[b]
-        za, zb = depth[a][contour], depth[b][contour]
-        with np.errstate(invalid="ignore"):  # NaN (no depth) never meets
-            steps.append(np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb))
-        measured.append(np.isfinite(za) & np.isfinite(zb))
-        sides.append(np.stack([group[a][contour], group[b][contour]]))
-        leaves.append(np.stack([leaf[a][contour], leaf[b][contour]]))
-    sides, leaves = np.concatenate(sides, axis=1), np.concatenate(leaves, axis=1)
-    meets, measured = np.concatenate(steps), np.concatenate(measured)
-    if not sides.shape[1]:
-        return target
-    level = hierarchy.altitudes[hierarchy.tree.lowest_common_ancestor(leaves[0], leaves[1])]
-    key = np.minimum(sides[0], sides[1]).astype(np.int64) * n_groups + np.maximum(sides[0], sides[1])
-    pairs, index, length = np.unique(key, return_inverse=True, return_counts=True)
-    meet_share = np.bincount(index, weights=meets) / np.maximum(np.bincount(index, weights=measured), 1)
-    mean_level = np.bincount(index, weights=level) / length
+    first, second, length, meet_share, _, mean_level = _contour_pairs(contours, target, n_groups)
     candidate = (meet_share >= _CONTINUOUS_SHARE) & (mean_level <= _WEAK_CONTOUR)
-    first, second = np.divmod(pairs[candidate], n_groups)
+    first, second = first[candidate], second[candidate]
     by_length = np.argsort(-length[candidate], kind="stable")
     first, second = first[by_length], second[by_length]
-    sampled_group = group[::2, ::2].ravel()
+    sampled_group = group_of_leaf[leaf_labels[::2, ::2]].ravel()
     size = np.bincount(sampled_group, minlength=n_groups)  # a plane continues a larger one only
     movable = np.zeros(n_groups, dtype=bool)
     for g, h in ((first, second), (second, first)):
@@ -657,6 +704,45 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy
     return target
 
 
+def _convex_unions(contours: _Contours, target: np.ndarray, is_plane: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``target`` with object groups joined where they are parts of one thing: LCCP's criterion
+    (Stein et al. 2014) on the contour between them, each measure at its even odds.
+
+    Two object segments join when most of their contour is depth continuous
+    (``_CONTINUOUS_SHARE``), convex (half of its oriented pixel pairs, :func:`_group_contours`)
+    and below UCM level 0.5, where the boundary model calls a pixel more likely a boundary than
+    not: the faces of a box, a mug and its handle, a shirt and trousers. Two things side by side
+    meet in a concave crease or a depth step, or across a strong contour. The part with the most
+    ``points`` names the union.
+    """
+    n_groups = len(target)
+    first, second, length, meet_share, convex_share, mean_level = _contour_pairs(contours, target, n_groups)
+    objects = ~is_plane[first] & ~is_plane[second]
+    joined = (objects & (length >= _MIN_CONTOUR) & (meet_share >= _CONTINUOUS_SHARE)
+              & (convex_share >= _CONVEX_SHARE) & (mean_level < _EVEN_ODDS))
+    if not joined.any():
+        return target
+    union = np.arange(n_groups)
+
+    def root(g):
+        while union[g] != g:
+            union[g] = union[union[g]]
+            g = union[g]
+        return g
+
+    for g, h in zip(first[joined], second[joined]):
+        a, b = root(g), root(h)
+        if a != b:
+            union[max(a, b)] = min(a, b)
+    component = np.array([root(g) for g in range(n_groups)])
+    # Each component is named by its member with the most points.
+    by_points = np.lexsort((-points, component))
+    leader = np.empty(n_groups, dtype=np.int64)
+    starts = np.flatnonzero(np.r_[True, np.diff(component[by_points]) != 0])
+    leader[component[by_points[starts]]] = by_points[starts]
+    return leader[component[target]]
+
+
 def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryMap, hierarchy: Hierarchy,
                           scores: NodeScores, cut: Cut, config: SceneCutConfig | None = None,
                           timings: dict | None = None) -> Segmentation:
@@ -667,9 +753,11 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     small or not flat enough for a plane (:func:`~scenecut3d.energies.large_enough_plane`,
     :func:`~scenecut3d.energies.flat_enough`, as for the candidates) is reported as an object. An
     object, or a smaller plane, that continues a plane across a weak contour joins it
-    (:func:`_plane_continuations`; the plane keeps the equation fitted on its own points). A selected node without a single valid point (a region the sensor saw no depth in) is no
-    segment: each of its pixels joins the segment of the nearest pixel that has one, and the node
-    is in no segment's ``nodes``.
+    (:func:`_plane_continuations`; the plane keeps the equation fitted on its own points); objects
+    that meet in a convex, depth-continuous connection across a contour more likely no boundary
+    than one are one object (:func:`_convex_unions`). A selected node without a single valid point
+    (a region the sensor saw no depth in) is no segment: each of its pixels joins the segment of
+    the nearest pixel that has one, and the node is in no segment's ``nodes``.
     """
     config = config or SceneCutConfig()
     nodes = cut.nodes
@@ -686,8 +774,11 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
                 & flat_enough(group_moments, group_rms, config))
     node_group = np.full(hierarchy.n_nodes, -1, dtype=np.int64)
     node_group[nodes] = group_of_node
-    target = _plane_continuations(frame, normals, hierarchy, node_group[cut.leaf_node],
+    group_of_leaf = node_group[cut.leaf_node]
+    contours = _group_contours(frame, normals, hierarchy, group_of_leaf)
+    target = _plane_continuations(frame, normals, contours, group_of_leaf, hierarchy.leaf_labels,
                                   np.concatenate([group_normals, group_offsets[:, None]], axis=1), is_plane, config)
+    target = _convex_unions(contours, target, is_plane, group_moments.count)
     group_of_node = target[group_of_node]
     group_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=n_groups)
     order = np.lexsort((-group_pixels, ~is_plane))

@@ -192,7 +192,7 @@ def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False):
     from scenecut3d.boundary import BoundaryMap
     from scenecut3d.geometry import estimate_normals
     from scenecut3d.hierarchy import build_hierarchy
-    from scenecut3d.segmentation import _plane_continuations
+    from scenecut3d.segmentation import _group_contours, _plane_continuations
 
     h, w = 120, 160
     v = np.arange(h, dtype=np.float32)[:, None] * np.ones((1, w), np.float32)
@@ -229,8 +229,9 @@ def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False):
         far_normal = np.linalg.svd(y - y.mean(axis=0))[2][2]
         far_normal *= -np.sign(far_normal @ y.mean(axis=0))
         planes[1] = [*far_normal, -far_normal @ y.mean(axis=0)]
-    return _plane_continuations(frame, normals, hierarchy, group_of_leaf, planes, np.array([True, far_is_plane, False]),
-                                SceneCutConfig())
+    contours = _group_contours(frame, normals, hierarchy, group_of_leaf)
+    return _plane_continuations(frame, normals, contours, group_of_leaf, hierarchy.leaf_labels, planes,
+                                np.array([True, far_is_plane, False]), SceneCutConfig())
 
 
 def test_the_far_end_of_a_bent_table_continues_it_and_a_book_on_it_does_not():
@@ -246,3 +247,57 @@ def test_a_table_top_cut_in_two_planes_by_a_weak_contour_is_one_plane():
     target = _continuation_case(far_is_plane=True)
     assert target[0] == target[1] and target[2] == 2  # the smaller plane joins the larger; the book stays
     np.testing.assert_array_equal(_continuation_case(line_strength=0.8, far_is_plane=True), [0, 1, 2])
+
+
+# -- parts of one object joined by a convex connection ---------------------------------------------
+
+def _parts_case(shape="ridge", line_strength=0.3, step=0.0):
+    """Two object segments side by side, split by a vertical contour of ``line_strength``: the
+    two faces of a box seen across its edge (``"ridge"``: the edge nearest the camera, a convex
+    connection), or two boxes pressed together (``"crease"``: a concave one); ``step`` moves
+    the right one back. Returns the target of each group after :func:`_convex_unions`."""
+    from scenecut3d.boundary import BoundaryMap
+    from scenecut3d.geometry import estimate_normals
+    from scenecut3d.hierarchy import build_hierarchy
+    from scenecut3d.segmentation import _convex_unions, _group_contours
+
+    h, w = 120, 160
+    u = np.arange(w, dtype=np.float32)[None, :] * np.ones((h, 1), np.float32)
+    slope = 0.004 if shape == "ridge" else -0.004  # 4 mm per column: faces at ±27° to the image plane
+    depth = 1.0 + slope * np.abs(u - 80) + step * (u >= 80)
+    intrinsics = Intrinsics(w, h, 130.0, 130.0, (w - 1) / 2, (h - 1) / 2)
+    frame = Frame.from_arrays(np.full((h, w, 3), 128, np.uint8), depth.astype(np.float32), intrinsics)
+    normals, _ = estimate_normals(frame)
+    strength = np.zeros((h, w), np.float32)
+    strength[:, 79:81] = line_strength
+    hierarchy = build_hierarchy(BoundaryMap(strength, np.zeros((h, w), np.float32)))
+    left, right = hierarchy.leaf_labels[60, 20], hierarchy.leaf_labels[60, 140]
+    assert left != right
+    group_of_leaf = np.zeros(hierarchy.n_leaves, np.int64)
+    for leaf in range(hierarchy.n_leaves):  # other watershed regions: the side their pixels lie on
+        cols = np.nonzero(hierarchy.leaf_labels == leaf)[1]
+        group_of_leaf[leaf] = int(cols.mean() >= 80)
+    contours = _group_contours(frame, normals, hierarchy, group_of_leaf)
+    points = np.bincount(group_of_leaf[hierarchy.leaf_labels].ravel(), minlength=2)
+    return _convex_unions(contours, np.arange(2), np.array([False, False]), points)
+
+
+def test_the_faces_of_a_box_are_one_object_and_two_boxes_pressed_together_are_two():
+    np.testing.assert_array_equal(_parts_case("ridge"), [0, 0])
+    np.testing.assert_array_equal(_parts_case("crease"), [0, 1])
+
+
+def test_a_strong_contour_or_a_depth_step_keeps_convex_parts_apart():
+    np.testing.assert_array_equal(_parts_case("ridge", line_strength=0.8), [0, 1])
+    np.testing.assert_array_equal(_parts_case("ridge", step=0.05), [0, 1])
+
+
+def test_a_union_is_named_by_its_part_with_the_most_points():
+    from scenecut3d.segmentation import _Contours, _convex_unions
+
+    n = 20  # three objects in a row, 0 | 1 | 2, and a plane 3 beside 2: convex, continuous, weak contours
+    sides = np.concatenate([np.tile([[0], [1]], n), np.tile([[1], [2]], n), np.tile([[2], [3]], n)], axis=1)
+    yes = np.ones(3 * n, bool)
+    contours = _Contours(sides, np.full(3 * n, 0.2), yes, yes, yes, yes)
+    target = _convex_unions(contours, np.arange(4), np.array([False, False, False, True]), np.array([5, 50, 7, 900]))
+    np.testing.assert_array_equal(target, [1, 1, 1, 3])
