@@ -574,6 +574,9 @@ _ALIGNED_SHARE = 0.8
 _ON_PLANE_SIGMAS = 2.0
 #: Distance (px at 640 × 480) to either side of a contour at which convexity is measured.
 _CONVEX_REACH = 4
+#: Angle (degrees) between normals within which a concave connection counts as convex: LCCP's
+#: concavity tolerance (its default in PCL), for the noise of nearly flat connections.
+_CONCAVITY_TOLERANCE = 10.0
 #: Share of a contour's oriented pixel pairs that must meet convexly for two objects to be one.
 _CONVEX_SHARE = 0.5
 #: UCM level (mean boundary probability) below which a contour is more likely no boundary than one.
@@ -597,9 +600,10 @@ def _group_contours(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, gro
     """Every contour pixel pair between the groups of ``group_of_leaf`` (leaf → group), with its
     UCM level, depth continuity and convexity.
 
-    Convexity is LCCP's criterion (Stein et al. 2014, Eq. 3): points x₁, x₂ with normals n₁, n₂
-    toward the camera meet convexly when ``(n₁ − n₂)·(x₁ − x₂) > 0``, taken ``_CONVEX_REACH`` px
-    (at 640 × 480) to either side of the contour, beyond the normals smoothed across it.
+    Convexity is LCCP's criterion (Stein et al. 2014, Eq. 3 and its concavity tolerance): points
+    x₁, x₂ with normals n₁, n₂ toward the camera meet convexly when ``(n₁ − n₂)·(x₁ − x₂) > 0`` or
+    the normals are within ``_CONCAVITY_TOLERANCE`` degrees, taken ``_CONVEX_REACH`` px (at
+    640 × 480) to either side of the contour, beyond the normals smoothed across it.
     """
     leaf, depth, xyz = hierarchy.leaf_labels, frame.depth, frame.xyz
     group = group_of_leaf[leaf]
@@ -618,8 +622,9 @@ def _group_contours(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, gro
         with np.errstate(invalid="ignore"):  # NaN (no depth, no normal) never meets, is never convex
             meets = np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb)
             convexity = np.einsum("ij,ij->i", normals[first] - normals[second], xyz[first] - xyz[second])
+            flat = np.einsum("ij,ij->i", normals[first], normals[second]) >= np.cos(np.deg2rad(_CONCAVITY_TOLERANCE))
         parts.append((np.stack([group[a][contour], group[b][contour]]), np.stack([leaf[a][contour], leaf[b][contour]]),
-                      meets, np.isfinite(za) & np.isfinite(zb), convexity > 0, np.isfinite(convexity)))
+                      meets, np.isfinite(za) & np.isfinite(zb), (convexity > 0) | flat, np.isfinite(convexity)))
     sides, leaves = (np.concatenate([p[k] for p in parts], axis=1) for k in (0, 1))
     meets, measured, convex, oriented = (np.concatenate([p[k] for p in parts]) for k in (2, 3, 4, 5))
     level = hierarchy.altitudes[hierarchy.tree.lowest_common_ancestor(leaves[0], leaves[1])] if sides.shape[1] else np.zeros(0)

@@ -261,22 +261,22 @@ def _parts_case(shape="ridge", line_strength=0.3, step=0.0):
     from scenecut3d.hierarchy import build_hierarchy
     from scenecut3d.segmentation import _convex_unions, _group_contours
 
-    h, w = 120, 160
+    h, w = 480, 640  # the scale the convexity's reach is given at
     u = np.arange(w, dtype=np.float32)[None, :] * np.ones((h, 1), np.float32)
-    slope = 0.004 if shape == "ridge" else -0.004  # 4 mm per column: faces at ±27° to the image plane
-    depth = 1.0 + slope * np.abs(u - 80) + step * (u >= 80)
-    intrinsics = Intrinsics(w, h, 130.0, 130.0, (w - 1) / 2, (h - 1) / 2)
+    slope = 0.001 if shape == "ridge" else -0.001  # 1 mm per column: faces at ±27° to the image plane
+    depth = 1.0 + slope * np.abs(u - 320) + step * (u >= 320)
+    intrinsics = Intrinsics(w, h, 520.0, 520.0, (w - 1) / 2, (h - 1) / 2)
     frame = Frame.from_arrays(np.full((h, w, 3), 128, np.uint8), depth.astype(np.float32), intrinsics)
     normals, _ = estimate_normals(frame)
     strength = np.zeros((h, w), np.float32)
-    strength[:, 79:81] = line_strength
+    strength[:, 319:321] = line_strength
     hierarchy = build_hierarchy(BoundaryMap(strength, np.zeros((h, w), np.float32)))
-    left, right = hierarchy.leaf_labels[60, 20], hierarchy.leaf_labels[60, 140]
+    left, right = hierarchy.leaf_labels[240, 80], hierarchy.leaf_labels[240, 560]
     assert left != right
     group_of_leaf = np.zeros(hierarchy.n_leaves, np.int64)
     for leaf in range(hierarchy.n_leaves):  # other watershed regions: the side their pixels lie on
         cols = np.nonzero(hierarchy.leaf_labels == leaf)[1]
-        group_of_leaf[leaf] = int(cols.mean() >= 80)
+        group_of_leaf[leaf] = int(cols.mean() >= 320)
     contours = _group_contours(frame, normals, hierarchy, group_of_leaf)
     points = np.bincount(group_of_leaf[hierarchy.leaf_labels].ravel(), minlength=2)
     return _convex_unions(contours, np.arange(2), np.array([False, False]), points)
