@@ -242,7 +242,17 @@ def _merge_coplanar(own: RegionMoments, planes: np.ndarray, config: SceneCutConf
 
 def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels: np.ndarray, planes: np.ndarray,
                    config: SceneCutConfig) -> _PlanePool:
-    """Pool of PCL's planes, coplanar ones (a table top split by the objects on it) merged and refitted."""
+    """Pool of PCL's planes, coplanar ones (a table top split by the objects on it) merged and refitted.
+
+    ``labels`` come from a reduced frame: at full resolution a plane keeps the pixels within PCL's
+    distance threshold (σd) of it, as its inliers were, not the edges of the things on it that
+    the upsampling adds (a few such pixels 10 cm off make a table too rough to be a plane).
+    """
+    if len(planes):
+        plane = planes[np.maximum(labels - 1, 0)].astype(np.float32)
+        with np.errstate(invalid="ignore"):  # no depth: no inlier
+            near = np.abs(np.einsum("hwi,hwi->hw", frame.xyz, plane[..., :3]) + plane[..., 3]) <= config.sigma_d
+        labels = np.where(near, labels, 0)
     pieces = region_moments(frame.xyz, normals, colors, labels - 1, len(planes))
     group = _merge_coplanar(pieces, planes, config)
     n_groups = int(group.max()) + 1 if len(group) else 0

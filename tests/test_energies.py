@@ -313,3 +313,33 @@ def test_node_candidates_are_not_redundant(small_frame, small_normals, hierarchy
             rms_k = np.sqrt(np.mean((x @ plane_k[:3] + plane_k[3]) ** 2))
             aligned = angle_deg(plane_i[:3], plane_k[:3]) <= config.duplicate_plane_angle
             assert not (aligned and rms_k <= own_rms + slack), (i, k)
+
+
+def test_pcl_planes_keep_at_full_resolution_only_the_pixels_near_them():
+    """PCL's proposals come from the reduced frame; upsampled, their labels reach onto the edges of
+    the boxes standing on the table, which must not count in the table's fit."""
+    from scenecut3d.energies import _proposal_pool
+    from scenecut3d.frame import Frame, Intrinsics, upsample
+    from scenecut3d.geometry import estimate_normals
+
+    h, w = 240, 320
+    depth = np.full((h, w), 1.2, np.float32)  # a table top facing the camera
+    boxes = np.zeros((h, w), bool)
+    for row in range(30, 210, 45):
+        for col in range(25, 300, 45):
+            boxes[row + 1:row + 18, col + 1:col + 18] = True  # odd corners: their edges fall inside reduced pixels
+    depth[boxes] = 1.05
+    intrinsics = Intrinsics(w, h, 262.5, 262.5, (w - 1) / 2, (h - 1) / 2)
+    frame = Frame.from_arrays(np.full((h, w, 3), 100, np.uint8), depth, intrinsics)
+    work = frame.reduced(2)
+    work_normals, _ = estimate_normals(work.xyz)
+    labels, planes = propose_planes(work, work_normals, SceneCutConfig(min_plane_inliers=1000))
+    assert len(planes) >= 1
+    table = int(np.argmax(np.bincount(labels.ravel())[1:])) + 1
+    full_labels = upsample(labels, 2, frame.shape)
+    assert (full_labels[boxes] == table).any()  # the upsampled labels reach onto the boxes
+    normals = upsample(work_normals, 2, frame.shape)
+    pool = _proposal_pool(frame, normals, hsv_cone(frame.color), full_labels, planes, SceneCutConfig())
+    fitted = int(np.argmax(pool.own.count))
+    assert pool.own.count[fitted] == ((full_labels == table) & ~boxes).sum()
+    np.testing.assert_allclose(pool.own.sum_x[fitted, 2] / pool.own.count[fitted], 1.2, atol=1e-4)
