@@ -487,19 +487,18 @@ void put_rag(py::dict& result, const scenecut::RegionAdjacency& rag) {
   result["rag_vertices"] = rag.rag_vertices;
 }
 
-py::dict mean_pb_hierarchy(const py::object& weights_obj, const py::object& orientations_obj, std::int64_t height,
-                           std::int64_t width) {
+py::dict mean_pb_hierarchy_of_maps(const py::object& strength_obj, const py::object& orientation_obj) {
+  auto strength = require<float>(strength_obj, "strength", {-1, -1}, "(H, W)");
+  const std::int64_t height = strength.shape(0), width = strength.shape(1);
   check_grid(height, width);
-  const py::ssize_t n_edges = static_cast<py::ssize_t>(height * (width - 1) + (height - 1) * width);
-  const std::string shape = "(" + std::to_string(n_edges) + ",)";
-  auto weights = require<double>(weights_obj, "edge_weights", {n_edges}, shape.c_str());
-  auto orientations = require<double>(orientations_obj, "edge_orientations", {n_edges}, shape.c_str());
-  const double* pw = weights.data();
-  const double* po = orientations.data();
+  const std::string shape = "(" + std::to_string(height) + ", " + std::to_string(width) + ") as strength";
+  auto orientation = require<float>(orientation_obj, "orientation", {strength.shape(0), strength.shape(1)}, shape.c_str());
+  const float* ps = strength.data();
+  const float* po = orientation.data();
   scenecut::MeanPbHierarchy h;
   {
     py::gil_scoped_release release;
-    h = scenecut::mean_pb_hierarchy(static_cast<int>(height), static_cast<int>(width), pw, po);
+    h = scenecut::mean_pb_hierarchy_of_maps(static_cast<int>(height), static_cast<int>(width), ps, po);
   }
   py::dict result;
   result["parents"] = to_array(h.parents);
@@ -574,11 +573,11 @@ PYBIND11_MODULE(_native, m) {
         "Write an organized pcl::PointXYZRGBL cloud with PCL's PCDWriter (binary_compressed, or binary): xyz float32\n"
         "(H, W, 3), non-finite points written as NaN; rgb uint8 (H, W, 3); labels uint32 (H, W); origin (x, y, z) and\n"
         "orientation (unit quaternion w, x, y, z): the VIEWPOINT, the sensor's pose in the cloud's frame. OSError on failure.");
-  m.def("mean_pb_hierarchy", &mean_pb_hierarchy, py::arg("edge_weights"), py::arg("edge_orientations"),
-        py::arg("height"), py::arg("width"),
-        "higra's mean_pb_hierarchy (C++, from higra's headers) on the 4-adjacency graph of an H x W grid, with the\n"
-        "GIL released: float64 edge weights and orientations in higra's edge order. Returns a dict: parents,\n"
-        "altitudes (the tree), vertex_map, edge_map, rag_sources, rag_targets, rag_vertices (the region adjacency graph).");
+  m.def("mean_pb_hierarchy_of_maps", &mean_pb_hierarchy_of_maps, py::arg("strength"), py::arg("orientation"),
+        "higra's mean_pb_hierarchy (C++, from higra's headers) of float32 (H, W) boundary maps on their 4-adjacency\n"
+        "graph, with the GIL released: edge weights higra.weight_graph(graph, strength, mean), orientations\n"
+        "higra.weight_graph(graph, orientation, source). Returns a dict: parents, altitudes (the tree), vertex_map,\n"
+        "edge_map, rag_sources, rag_targets, rag_vertices (the region adjacency graph).");
   m.def("_euclidean_comparator_set_keeps_labels", &scenecut::euclidean_comparator_set_keeps_labels,
         py::call_guard<py::gil_scoped_release>(),
         "True if PCL's EuclideanClusterComparator keeps (rather than excludes) the labels of its 'exclude' set.");

@@ -3,8 +3,126 @@
 // the hierarchy stage of concurrent frames (SceneCut.stream). Same header code, so the same result.
 #include "owt.hpp"
 
+#include <array>
+#include <cstdint>
+#include <iterator>
+#include <limits>
 #include <mutex>
 #include <stdexcept>
+#include <utility>
+
+#include "higra/graph.hpp"
+
+namespace scenecut {
+namespace {
+
+// higra's 4-adjacency graph (hg::get_4_adjacency_graph, an hg::ugraph) with its out-edges stored in
+// one array instead of behind a std::function per edge: higra's watershed and region adjacency graph
+// walk every pixel's out-edges, and on the ugraph that indirection took about half of the call. The
+// edges, their indices and every vertex's out-edge order are copied from the ugraph, so higra's
+// algorithms (templates over the graph type) see the same graph and give the same result.
+class FlatGraph {
+  struct OutEdge {
+    std::int32_t target, index;
+  };
+
+ public:
+  using vertex_descriptor = hg::index_t;
+  using edge_index_t = hg::index_t;
+  using edge_descriptor = hg::indexed_edge<vertex_descriptor, edge_index_t>;
+  using vertex_iterator = hg::counting_iterator<vertex_descriptor>;
+  using edge_iterator = const edge_descriptor*;
+  using directed_category = hg::graph::undirected_tag;
+  using edge_parallel_category = hg::graph::allow_parallel_edge_tag;
+  using vertices_size_type = std::size_t;
+  using edges_size_type = std::size_t;
+
+  // The out-edges of one vertex, as the ugraph's iterator gives them: (vertex, neighbour, edge index).
+  class out_edge_iterator {
+   public:
+    using iterator_category = std::forward_iterator_tag;
+    using value_type = edge_descriptor;
+    using difference_type = std::ptrdiff_t;
+    using pointer = void;
+    using reference = edge_descriptor;
+    out_edge_iterator(vertex_descriptor source, const OutEdge* at) : source_(source), at_(at) {}
+    edge_descriptor operator*() const { return edge_descriptor(source_, at_->target, at_->index); }
+    out_edge_iterator& operator++() {
+      ++at_;
+      return *this;
+    }
+    bool operator==(const out_edge_iterator& other) const { return at_ == other.at_; }
+    bool operator!=(const out_edge_iterator& other) const { return at_ != other.at_; }
+
+   private:
+    vertex_descriptor source_;
+    const OutEdge* at_;
+  };
+  using in_edge_iterator = out_edge_iterator;
+
+  FlatGraph() = default;
+  explicit FlatGraph(const hg::ugraph& graph) {
+    const auto n_vertices = static_cast<vertex_descriptor>(hg::num_vertices(graph));
+    if (hg::num_edges(graph) > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
+      throw std::invalid_argument("the grid has too many edges");
+    edges_.reserve(hg::num_edges(graph));
+    for (const auto& e : hg::edge_iterator(graph)) edges_.push_back(e);
+    out_begin_.reserve(n_vertices + 1);
+    out_.reserve(2 * edges_.size());
+    for (vertex_descriptor v = 0; v < n_vertices; ++v) {
+      out_begin_.push_back(out_.size());
+      for (const auto& e : hg::out_edge_iterator(v, graph))
+        out_.push_back({static_cast<std::int32_t>(e.target), static_cast<std::int32_t>(e.index)});
+    }
+    out_begin_.push_back(out_.size());
+  }
+
+  std::size_t num_vertices() const { return out_begin_.empty() ? 0 : out_begin_.size() - 1; }
+  std::size_t num_edges() const { return edges_.size(); }
+  const edge_descriptor& edge_from_index(edge_index_t i) const { return edges_[i]; }
+  std::pair<edge_iterator, edge_iterator> edges() const { return {edges_.data(), edges_.data() + edges_.size()}; }
+  std::pair<out_edge_iterator, out_edge_iterator> out_edges(vertex_descriptor v) const {
+    return {out_edge_iterator(v, out_.data() + out_begin_[v]), out_edge_iterator(v, out_.data() + out_begin_[v + 1])};
+  }
+
+ private:
+  std::vector<edge_descriptor> edges_;    // by edge index, as the ugraph's
+  std::vector<OutEdge> out_;              // every vertex's out-edges, in the ugraph's order
+  std::vector<std::size_t> out_begin_;    // [V+1] where each vertex's out-edges start in out_
+};
+
+// The free functions higra's templates call (found by argument-dependent lookup).
+std::size_t num_vertices(const FlatGraph& g) { return g.num_vertices(); }
+std::size_t num_edges(const FlatGraph& g) { return g.num_edges(); }
+const FlatGraph::edge_descriptor& edge_from_index(FlatGraph::edge_index_t i, const FlatGraph& g) { return g.edge_from_index(i); }
+std::pair<FlatGraph::vertex_iterator, FlatGraph::vertex_iterator> vertices(const FlatGraph& g) {
+  return {FlatGraph::vertex_iterator(0), FlatGraph::vertex_iterator(static_cast<hg::index_t>(g.num_vertices()))};
+}
+std::pair<FlatGraph::edge_iterator, FlatGraph::edge_iterator> edges(const FlatGraph& g) { return g.edges(); }
+std::pair<FlatGraph::out_edge_iterator, FlatGraph::out_edge_iterator> out_edges(FlatGraph::vertex_descriptor v, const FlatGraph& g) {
+  return g.out_edges(v);
+}
+
+}  // namespace
+}  // namespace scenecut
+
+namespace hg::graph {
+template <>
+struct graph_traits<scenecut::FlatGraph> {
+  using G = scenecut::FlatGraph;
+  using vertex_descriptor = G::vertex_descriptor;
+  using edge_descriptor = G::edge_descriptor;
+  using edge_index = G::edge_index_t;
+  using vertex_iterator = G::vertex_iterator;
+  using edge_iterator = G::edge_iterator;
+  using out_edge_iterator = G::out_edge_iterator;
+  using in_edge_iterator = G::in_edge_iterator;
+  using directed_category = G::directed_category;
+  using edge_parallel_category = G::edge_parallel_category;
+  using vertices_size_type = G::vertices_size_type;
+  using edges_size_type = G::edges_size_type;
+};
+}  // namespace hg::graph
 
 #include "higra/image/hierarchy_mean_pb.hpp"
 
@@ -36,7 +154,7 @@ std::mutex heap_pool_mutex;
 // adjacency list per pixel), and every frame of a stream has the same shape.
 struct CachedGrid {
   int height = 0, width = 0;
-  hg::ugraph graph;
+  FlatGraph graph;
 };
 thread_local CachedGrid cached_grid;
 
@@ -46,19 +164,20 @@ hg::embedding_grid_2d grid(int height, int width) {
 }
 } // namespace
 
-MeanPbHierarchy mean_pb_hierarchy(int height, int width, const double* edge_weights, const double* edge_orientations) {
-  const auto embedding = grid(height, width);
+namespace {
+const FlatGraph& grid_graph(const hg::embedding_grid_2d& embedding, int height, int width) {
   if (cached_grid.height != height || cached_grid.width != width) {
-    cached_grid.graph = hg::get_4_adjacency_graph(embedding);
+    cached_grid.graph = FlatGraph(hg::get_4_adjacency_graph(embedding));
     cached_grid.height = height;
     cached_grid.width = width;
   }
-  const auto& graph = cached_grid.graph;
-  const std::size_t n_edges = hg::num_edges(graph);
-  const std::vector<std::size_t> shape = {n_edges};
-  auto weights = xt::adapt(edge_weights, n_edges, xt::no_ownership(), shape);
-  auto orientations = xt::adapt(edge_orientations, n_edges, xt::no_ownership(), shape);
-  // The body of hg::mean_pb_hierarchy (image/hierarchy_mean_pb.hpp), with only the merging locked.
+  return cached_grid.graph;
+}
+
+// The body of hg::mean_pb_hierarchy (image/hierarchy_mean_pb.hpp), with only the merging locked.
+template <typename Weights, typename Orientations>
+MeanPbHierarchy mean_pb(const FlatGraph& graph, const hg::embedding_grid_2d& embedding, const Weights& weights,
+                        const Orientations& orientations) {
   auto [rag, rag_edge_weights] = hg::oriented_watershed(graph, embedding, weights, orientations);
   auto rag_edge_length = hg::rag_accumulate(rag.edge_map, weights, hg::accumulator_counter());
   MeanPbHierarchy out;
@@ -70,6 +189,19 @@ MeanPbHierarchy mean_pb_hierarchy(int height, int width, const double* edge_weig
   }
   out.rag = export_rag(rag);
   return out;
+}
+} // namespace
+
+MeanPbHierarchy mean_pb_hierarchy_of_maps(int height, int width, const float* strength, const float* orientation) {
+  const auto embedding = grid(height, width);
+  const auto& graph = grid_graph(embedding, height, width);
+  const std::size_t n_pixels = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
+  const std::array<std::size_t, 1> shape = {n_pixels};
+  // higra.weight_graph(graph, map, mean / source) as higra's Python binding computes them (float64).
+  const auto weights = hg::weight_graph(graph, xt::adapt(strength, n_pixels, xt::no_ownership(), shape), hg::weight_functions::mean);
+  const auto orientations =
+      hg::weight_graph(graph, xt::adapt(orientation, n_pixels, xt::no_ownership(), shape), hg::weight_functions::source);
+  return mean_pb(graph, embedding, weights, orientations);
 }
 
 } // namespace scenecut

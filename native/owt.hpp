@@ -23,11 +23,13 @@ struct MeanPbHierarchy {
   std::vector<double> altitudes;         // [K]
 };
 
-// higra's mean_pb_hierarchy on the 4-adjacency graph of an H×W grid (edges in higra's order), with
-// its edge weights and edge orientations ([E] each, E = H(W-1) + (H-1)W). Touches no Python
-// object: callers run it with the GIL released. Concurrent calls run their watersheds at the same
-// time and take turns for the merging (a mutex: higra's binary partition tree uses a process-wide,
-// non-thread-safe pool of heap nodes); each thread keeps the grid graph of its last shape.
-MeanPbHierarchy mean_pb_hierarchy(int height, int width, const double* edge_weights, const double* edge_orientations);
+// higra's mean_pb_hierarchy on the 4-adjacency graph of an H×W grid, from (H, W) boundary maps: the
+// edge weights are higra.weight_graph(graph, strength, mean), the edge orientations
+// higra.weight_graph(graph, orientation, source), both float64, computed by the same higra function on
+// the same edges. Touches no Python object: callers run it with the GIL released. Concurrent calls run
+// their watersheds at the same time and take turns for the merging (a mutex: higra's binary partition
+// tree uses a process-wide, non-thread-safe pool of heap nodes); each thread keeps the grid graph of
+// its last shape.
+MeanPbHierarchy mean_pb_hierarchy_of_maps(int height, int width, const float* strength, const float* orientation);
 
 } // namespace scenecut

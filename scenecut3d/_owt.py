@@ -2,32 +2,33 @@
 
 higra's Python bindings hold the GIL for the whole oriented watershed and merging (about a third of
 a frame's time), which serialised the hierarchy stage of frames segmented at the same time
-(:meth:`SceneCut.stream`). The native core compiles the same higra C++ function from the headers
+(:meth:`SceneCut.stream`). The native core compiles the same higra C++ functions from the headers
 higra ships, so the tree, its altitudes and its region adjacency graph are higra's own; only the
-wrapping objects are built here.
+wrapping objects are built here. They run on a copy of higra's 4-adjacency graph that keeps every
+pixel's out-edges (the same edges, in the same order) in one array, which halves the call.
 """
 
 from __future__ import annotations
 
 import higra as hg
-import numpy as np
 
 from . import _native
 
-__all__ = ["mean_pb_hierarchy"]
+__all__ = ["mean_pb_hierarchy_of_maps"]
 
 
-def mean_pb_hierarchy(graph, edge_weights, shape, edge_orientations):
-    """``higra.mean_pb_hierarchy(graph, edge_weights, shape, edge_orientations)``, computed with the GIL released.
+def mean_pb_hierarchy_of_maps(graph, strength, orientation):
+    """``higra.mean_pb_hierarchy`` of boundary maps on their 4-adjacency graph, with the GIL released.
+
+    The same as ``higra.mean_pb_hierarchy(graph, higra.weight_graph(graph, strength, higra.WeightFunction.mean),
+    strength.shape, higra.weight_graph(graph, orientation, higra.WeightFunction.source))``: the native
+    core calls the same higra functions on the same edges (float64, higra's path with orientations).
 
     Parameters
     ----------
     graph : higra.UndirectedGraph
-        The 4-adjacency graph of ``shape`` (``higra.get_4_adjacency_graph(shape)``).
-    edge_weights, edge_orientations : (E,) arrays
-        As for higra, which computes in float64 with orientations (without, it takes higra's
-        float32 path, not compiled here: call higra).
-    shape : (int, int)
+        The 4-adjacency graph of ``strength.shape`` (``higra.get_4_adjacency_graph(shape)``).
+    strength, orientation : (H, W) float32 arrays
 
     Returns
     -------
@@ -39,18 +40,19 @@ def mean_pb_hierarchy(graph, edge_weights, shape, edge_orientations):
     Examples
     --------
     >>> import higra as hg, numpy as np
-    >>> image = np.zeros((4, 5)); image[:, 2] = 1        # a vertical contour: two regions
-    >>> graph = hg.get_4_adjacency_graph(image.shape)
-    >>> weights = hg.weight_graph(graph, image, hg.WeightFunction.mean)
-    >>> orientations = np.zeros(graph.num_edges())
-    >>> tree, altitudes = mean_pb_hierarchy(graph, weights, image.shape, orientations)
-    >>> tree.num_leaves(), altitudes.tolist() == hg.mean_pb_hierarchy(graph, weights, image.shape, orientations)[1].tolist()
+    >>> strength = np.zeros((4, 5), dtype=np.float32); strength[:, 2] = 1
+    >>> orientation = np.zeros_like(strength)
+    >>> graph = hg.get_4_adjacency_graph(strength.shape)
+    >>> tree, altitudes = mean_pb_hierarchy_of_maps(graph, strength, orientation)
+    >>> reference = hg.mean_pb_hierarchy(graph, hg.weight_graph(graph, strength, hg.WeightFunction.mean), strength.shape,
+    ...                                  hg.weight_graph(graph, orientation, hg.WeightFunction.source))
+    >>> tree.num_leaves(), altitudes.tolist() == reference[1].tolist()
     (2, True)
     """
-    height, width = (int(v) for v in shape)
-    weights = np.ascontiguousarray(edge_weights, dtype=np.float64)
-    orientations = np.ascontiguousarray(edge_orientations, dtype=np.float64)
-    result = _native.mean_pb_hierarchy(weights, orientations, height, width)
+    return _tree(graph, _native.mean_pb_hierarchy_of_maps(strength, orientation))
+
+
+def _tree(graph, result: dict):
     tree = hg.Tree(result["parents"])
     hg.CptHierarchy.link(tree, _linked_rag(graph, result))
     return tree, result["altitudes"]

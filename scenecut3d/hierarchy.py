@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import higra as hg
 import numpy as np
 
-from ._owt import mean_pb_hierarchy
+from ._owt import mean_pb_hierarchy_of_maps
 from ._validate import integer, number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
@@ -165,13 +165,10 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
         raise ValueError(f"a {small_shape} boundary map is not the {shape} frame reduced {k} times")
     q = config.boundary_quantization
     strength = (np.floor(boundary.strength * q) / q).astype(np.float32)
-    orientation = boundary.orientation
     graph = _grid_graph(small_shape)
-    edge_weights = hg.weight_graph(graph, strength, hg.WeightFunction.mean)
     tree = None
     if small_shape[0] * small_shape[1] > 1:
-        edge_orientations = hg.weight_graph(graph, orientation, hg.WeightFunction.source)
-        tree, altitudes = mean_pb_hierarchy(graph, edge_weights, small_shape, edge_orientations)
+        tree, altitudes = mean_pb_hierarchy_of_maps(graph, strength, boundary.orientation)
     if tree is not None and tree.num_leaves() > 1:
         tree, altitudes = hg.canonize_hierarchy(tree, altitudes)
         leaf_graph = hg.CptHierarchy.get_leaf_graph(tree)
@@ -183,21 +180,34 @@ def build_hierarchy(boundary: BoundaryMap, config: SceneCutConfig | None = None,
         leaf_graph = hg.UndirectedGraph(1)
         reduced = np.zeros(small_shape, dtype=np.int32)
     altitudes = np.clip(np.asarray(altitudes, dtype=np.float64), 0.0, 1.0)
-    leaf_labels = np.ascontiguousarray(upsample(reduced, k, shape), dtype=np.int32)
-    levels, scored_labels = altitudes, leaf_labels
+    levels, scored = altitudes, None
     if valid is not None:
         valid = np.asarray(valid, dtype=bool)
         if valid.shape != tuple(shape):
             raise ValueError(f"valid must be the frame's {tuple(shape)} mask, got shape {valid.shape}")
     if valid is not None and config.min_segment_pixels > 0 and tree.num_leaves() > 1:
         min_points = config.scaled("min_segment_pixels", shape[0] * shape[1])
-        leaf_points = np.bincount(leaf_labels[valid], minlength=tree.num_leaves()).astype(np.float64)
+        # Counted on the reduced grid: a leaf's valid pixels are those of the k × k cells it covers.
+        leaf_points = np.bincount(reduced.ravel(), weights=_cell_counts(valid, k, small_shape).ravel(), minlength=tree.num_leaves())
         if leaf_points.min() < min_points:
             tree, altitudes, levels, leaf_graph, reduced, absorbed = _absorb_small_regions(
                 tree, altitudes, leaf_graph, reduced, leaf_points, min_points)
-            leaf_labels = np.ascontiguousarray(upsample(reduced, k, shape), dtype=np.int32)
-            scored_labels = np.where(upsample(absorbed, k, shape), -1, leaf_labels).astype(np.int32)
+            scored = np.where(absorbed, -1, reduced)
+    leaf_labels = np.ascontiguousarray(upsample(reduced, k, shape), dtype=np.int32)
+    scored_labels = leaf_labels if scored is None else np.ascontiguousarray(upsample(scored, k, shape), dtype=np.int32)
     return Hierarchy(tree, altitudes, leaf_labels, k, levels, scored_labels, reduced, leaf_graph)
+
+
+def _cell_counts(mask: np.ndarray, k: int, small_shape: tuple[int, int]) -> np.ndarray:
+    """The true pixels of an (H, W) mask in each k × k cell of the reduced (h, w) grid (:func:`upsample`'s cells)."""
+    if k == 1:
+        return mask
+    counts = np.zeros(small_shape, dtype=np.min_scalar_type(k * k))
+    for i in range(k):
+        for j in range(k):
+            part = mask[i::k, j::k]
+            counts[: part.shape[0], : part.shape[1]] += part
+    return counts
 
 
 def _absorb_small_regions(tree, altitudes, leaf_graph, reduced, leaf_points, min_points):

@@ -103,6 +103,20 @@ def test_boundary_map_clips_and_wraps():
     assert bmap.shape == (2, 2) and bmap.cues == {}
 
 
+def test_boundary_map_wraps_arctan2_orientations_bit_for_bit_as_numpy():
+    # float32 orientations within [-π, π] take a shortcut that must equal np.mod(o, np.pi) exactly,
+    # signed zeros and the values next to ±π included; others take np.mod itself.
+    pi = np.float32(np.pi)
+    special = [0.0, -0.0, pi, -pi, np.nextafter(pi, 0), np.nextafter(-pi, 0), 1e-30, -1e-30, -1e-8, -np.float32(1e-45)]
+    rng = np.random.default_rng(0)
+    values = np.concatenate([np.array(special, dtype=np.float32), rng.uniform(-np.pi, np.pi, 4094).astype(np.float32)])
+    for o in (values, values.astype(np.float64), values * np.float32(3), np.concatenate([values, [np.float32(4.0)]])):
+        o = o.reshape(1, -1)
+        expected = np.mod(o, np.pi).astype(np.float32)
+        got = BoundaryMap(np.zeros(o.shape), o).orientation
+        assert got.dtype == np.float32 and np.array_equal(got.view(np.uint32), expected.view(np.uint32))
+
+
 @pytest.mark.parametrize(("strength", "orientation"), [
     (np.zeros((4, 5)), np.zeros((5, 4))),
     (np.zeros((4, 5)), np.zeros((4, 5, 1))),

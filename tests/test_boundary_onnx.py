@@ -76,6 +76,19 @@ def test_encode_inputs_groups(small_frame, small_normals):
         encode_inputs(small_frame, small_normals[:10], "rgb")
 
 
+def test_encode_inputs_normals_replace_nan_and_inf_in_their_own_precision(small_frame, small_normals):
+    # NaN → 0 and ±inf → the largest finite value of the normals' dtype, then float32 (a float64
+    # normal map's ±inf becomes ±inf again), as np.nan_to_num(normals).astype(np.float32)
+    normals = small_normals.copy()
+    normals[::7, ::5, 0], normals[::11, ::3, 2] = np.inf, -np.inf
+    for n in (normals, normals.astype(np.float64)):
+        with np.errstate(over="ignore"):  # float64 max → float32 overflows to inf, as intended
+            x = encode_inputs(small_frame, n, "valid+normals")
+            expected = np.moveaxis(np.nan_to_num(n, nan=0.0).astype(np.float32), 2, 0)
+        assert np.array_equal(x[1:].view(np.uint32), expected.view(np.uint32))
+        assert np.array_equal(x[0], small_frame.valid)
+
+
 def test_logit_models_get_a_sigmoid_and_probabilities_are_checked(tmp_path, small_frame, small_normals):
     model = models.channel_model(tmp_path / "logit.onnx", 3, 1)
     p, _ = OnnxBoundaryDetector(model, mean=128.0, std=16.0, logits=True).predict(small_frame, small_normals)

@@ -60,15 +60,6 @@ def inputs():
 N_REGIONS = (H // 16) * (W // 16)
 
 
-def grid_edge_weights(strength, orientation):
-    """float64 weights and orientations of the 4-adjacency grid edges in higra's order (mean_pb_hierarchy's input)."""
-    import higra as hg
-
-    graph = hg.get_4_adjacency_graph(strength.shape)
-    return (hg.weight_graph(graph, strength, hg.WeightFunction.mean).astype(np.float64),
-            hg.weight_graph(graph, orientation, hg.WeightFunction.source).astype(np.float64))
-
-
 _PCD_FOLDER = tempfile.TemporaryDirectory(prefix="scenecut3d-threads-")  # removed at exit
 _PCD_NAMES = itertools.count()
 
@@ -95,8 +86,8 @@ CALLS = {
         np.array(_native._euclidean_comparator_set_keeps_labels()),),
     "write_pcd_xyzrgbl": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=False),
     "read_pcd": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=True),
-    "mean_pb_hierarchy": lambda xyz, rgb, labels, normals: _native.mean_pb_hierarchy(
-        *grid_edge_weights(rgb[..., 0] / 255.0, rgb[..., 1] * (np.pi / 255)), H, W),
+    "mean_pb_hierarchy_of_maps": lambda xyz, rgb, labels, normals: _native.mean_pb_hierarchy_of_maps(
+        (rgb[..., 0] / 255.0).astype(np.float32), (rgb[..., 1] * (np.pi / 255)).astype(np.float32)),
 }
 DETERMINISTIC_PER_INPUT = {"_euclidean_comparator_set_keeps_labels"}  # takes no input
 

@@ -39,11 +39,36 @@ class BoundaryMap:
         if not (np.isfinite(s).all() and np.isfinite(o).all()):
             raise ValueError("boundary maps must be finite")
         self.strength = np.clip(s, 0.0, 1.0).astype(np.float32, copy=False)
-        self.orientation = np.mod(o, np.pi).astype(np.float32, copy=False)
+        self.orientation = _mod_pi(o)
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.strength.shape
+
+
+_PI32 = np.float32(np.pi)
+
+
+def _mod_pi(o: np.ndarray) -> np.ndarray:
+    """``np.mod(o, np.pi)`` as float32, bit for bit; for a float32 map within [-π, π] (an arctan2) without
+    numpy's floor-modulo loop, which costs three times as much."""
+    if o.dtype != np.float32 or o.size == 0 or not (o.min() >= -_PI32 and o.max() <= _PI32):
+        return np.mod(o, np.pi).astype(np.float32, copy=False)
+    # np.mod: fmod(o, π) = o here; a negative remainder gets π added; a zero one is +0.
+    r = np.where(o < 0, o + _PI32, o)
+    r += np.float32(0)  # -0 → +0
+    r[o == _PI32] = 0
+    return r
+
+
+def nan_to_num_inplace(x: np.ndarray) -> np.ndarray:
+    """``np.nan_to_num(x, copy=False, nan=0.0)``, in half its time when ``x`` holds no infinity."""
+    if not np.issubdtype(x.dtype, np.inexact) or np.iscomplexobj(x):
+        return np.nan_to_num(x, copy=False, nan=0.0)
+    np.copyto(x, 0, where=np.isnan(x))
+    if not np.isfinite(x).all():
+        np.nan_to_num(x, copy=False, nan=0.0)
+    return x
 
 
 def orientation_of(strength: np.ndarray) -> np.ndarray:

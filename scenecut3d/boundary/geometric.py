@@ -26,7 +26,7 @@ import numpy as np
 
 from ..frame import Frame
 from ..sensor import BASELINE_M
-from ._base import DEFAULT_OBJECTNESS_SCALE, BoundaryMap, orientation_of
+from ._base import DEFAULT_OBJECTNESS_SCALE, BoundaryMap, nan_to_num_inplace, orientation_of
 
 __all__ = ["GeometricBoundaryDetector", "boundary_cues", "color_cues", "geometric_cues", "CUE_NAMES", "GEOMETRIC_CUE_NAMES"]
 
@@ -45,6 +45,11 @@ def _neighbour_max(values_u: np.ndarray, values_v: np.ndarray, shape) -> np.ndar
     np.maximum(out[1:, :], values_v, out=out[1:, :])
     np.maximum(out[:-1, :], values_v, out=out[:-1, :])
     return out
+
+
+def _normal_planes(normals: np.ndarray) -> np.ndarray:
+    """The (3, H, W) contiguous x, y and z planes of an (H, W, 3) normal map, 0 where undefined (``np.nan_to_num``)."""
+    return nan_to_num_inplace(np.array(np.moveaxis(np.asarray(normals), 2, 0), order="C"))  # a copy
 
 
 def color_cues(frame: Frame) -> dict[str, np.ndarray]:
@@ -77,10 +82,17 @@ def geometric_cues(frame: Frame, normals: np.ndarray) -> dict[str, np.ndarray]:
     hole_v = (valid[1:, :] != valid[:-1, :]).astype(np.float32)
     cues["hole"] = _neighbour_max(hole_u, hole_v, (h, w))
 
-    n = np.nan_to_num(normals, nan=0.0)
+    nx, ny, nz = _normal_planes(normals)
     step = 2
-    bend_u = np.clip(1 - (n[:, step:] * n[:, :-step]).sum(axis=2), 0, 2) * ((n[:, step:, 2] != 0) & (n[:, :-step, 2] != 0))
-    bend_v = np.clip(1 - (n[step:] * n[:-step]).sum(axis=2), 0, 2) * ((n[step:, :, 2] != 0) & (n[:-step, :, 2] != 0))
+
+    def bend(a, b):  # 1 - n_a · n_b, summed x + y + z in that order (as numpy sums a length-3 axis)
+        dot = nx[a] * nx[b]
+        dot += ny[a] * ny[b]
+        dot += nz[a] * nz[b]
+        return np.clip(1 - dot, 0, 2) * ((nz[a] != 0) & (nz[b] != 0))
+
+    bend_u = bend(np.s_[:, step:], np.s_[:, :-step])
+    bend_v = bend(np.s_[step:], np.s_[:-step])
     normal = np.zeros((h, w), dtype=np.float32)
     if w > step:
         normal[:, 1 : w - 1] = np.maximum(normal[:, 1 : w - 1], bend_u[:, : w - 2])

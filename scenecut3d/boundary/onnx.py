@@ -25,7 +25,7 @@ import numpy as np
 
 from ..frame import Frame
 from .._validate import boolean, integer, number
-from ._base import DEFAULT_OBJECTNESS_SCALE, BoundaryMap, orientation_of
+from ._base import DEFAULT_OBJECTNESS_SCALE, BoundaryMap, nan_to_num_inplace, orientation_of
 from .hha import hha_encoding
 
 __all__ = ["OnnxBoundaryDetector", "encode_inputs", "CHANNEL_GROUPS", "METADATA_KEY"]
@@ -90,22 +90,30 @@ def encode_inputs(frame: Frame, normals: np.ndarray, inputs: str, bgr: bool = Fa
         raise ValueError(f"normals must have the frame's shape {frame.xyz.shape}, got {normals.shape}")
     valid = frame.valid
     depth = np.where(valid, frame.depth, 0.0).astype(np.float32)
-    channels = []
+    # Each group is written into its channels of one array (no per-channel copies and stack).
+    x = np.empty((sum(CHANNEL_GROUPS[g] for g in groups),) + frame.shape, dtype=np.float32)
+    start = 0
     for group in groups:
+        out = x[start : start + CHANNEL_GROUPS[group]]
+        start += len(out)
         if group == "rgb":
             color = frame.color[..., ::-1] if bgr else frame.color
-            channels.extend(np.moveaxis(color.astype(np.float32), 2, 0))
+            out[:] = np.moveaxis(color, 2, 0)
         elif group == "depth":
-            channels.append(depth)
+            out[0] = depth
         elif group == "disparity":
-            channels.append(np.where(valid, 1.0 / np.where(valid, depth, 1.0), 0.0).astype(np.float32))
+            out[0] = np.where(valid, 1.0 / np.where(valid, depth, 1.0), 0.0)
         elif group == "valid":
-            channels.append(valid.astype(np.float32))
+            out[0] = valid
         elif group == "normals":
-            channels.extend(np.moveaxis(np.nan_to_num(normals, nan=0.0).astype(np.float32), 2, 0))
+            if normals.dtype == np.float32:
+                out[:] = np.moveaxis(normals, 2, 0)
+                nan_to_num_inplace(out)
+            else:  # NaN and ±inf replaced in the normals' own precision, as before the cast
+                out[:] = np.moveaxis(np.nan_to_num(normals, nan=0.0), 2, 0)
         else:
-            channels.extend(np.moveaxis(hha_encoding(frame, normals), 2, 0))
-    return np.stack(channels)
+            out[:] = np.moveaxis(hha_encoding(frame, normals), 2, 0)
+    return x
 
 
 def _onnxruntime():
@@ -322,8 +330,10 @@ class OnnxBoundaryDetector:
 
     def predict(self, frame: Frame, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """The model's own (H, W) boundary probability and orientation (None without an orientation output)."""
-        x = (encode_inputs(frame, normals, self.inputs, self.bgr) - self.mean) / self.std
-        maps = self._run_tiled(np.ascontiguousarray(x, dtype=np.float32))
+        x = encode_inputs(frame, normals, self.inputs, self.bgr)  # a new float32 array: normalised in place
+        x -= self.mean
+        x /= self.std
+        maps = self._run_tiled(x)
         boundary = maps[0]
         if boundary.shape[0] > 1 and self.output_channel is None:
             raise ValueError(f"boundary output {self.output!r} has {boundary.shape[0]} channels: choose one with output_channel")
