@@ -11,8 +11,9 @@ Generated sequences (``scenecut3d.synthetic.sequence(seed, n_frames)``), per seq
 * **id consistency**: for each true instance seen in at least two frames (with 0.2 % of the
   pixels or more), the share of those frames in which the global id most of its pixels carry is
   the id it carries most often; the mean over instances;
-* **cost**: median ms per frame of fusion alone (TSDF, look-up, association, votes) and of the
-  segmentation in the same run, and their ratio; also the mean (which a slow frame, such as one
+* **cost**: median ms per frame of fusion alone (blocks, TSDF, look-up, association, votes) and of the
+  segmentation in the same run, and their ratio; fusion's median CPU time per frame (all threads: on a
+  shared machine steadier than the wall clock); also the mean (which a slow frame, such as one
   that grows the voxel grid, raises) and both per part.
 
 ``--icl PATH`` also fuses the ICL-NUIM living room (every ``--stride``-th frame) into
@@ -41,8 +42,9 @@ from scenecut3d.fusion import FusionConfig, InstanceMap, render
 from scenecut3d.synthetic import sequence
 
 
-#: The parts of a frame's fusion time (InstanceMap.timings): Open3D's TSDF integration and the instance field's.
-PARTS = ("tsdf", "lookup", "associate", "vote")
+#: The parts of a frame's fusion time (InstanceMap.timings): the frame's blocks, Open3D's TSDF integration and the
+#: instance field's.
+PARTS = ("blocks", "tsdf", "lookup", "associate", "vote")
 
 
 def id_consistency(fused: InstanceMap, truth: list, min_share: float = 0.002) -> tuple[float, dict]:
@@ -73,14 +75,16 @@ def id_consistency(fused: InstanceMap, truth: list, min_share: float = 0.002) ->
 def run_generated(seed: int, n_frames: int, width: int, height: int, config: FusionConfig, cut: SceneCut) -> dict:
     seq = sequence(seed, n_frames, width, height)
     fused = InstanceMap(config)
-    ssc, seg_times = [], []
+    ssc, seg_times, fusion_cpu = [], [], []
     for scene in seq.scenes:
         frame = scene.frame()
         start = time.perf_counter()
         seg = cut(frame)
         seg_times.append(time.perf_counter() - start)
         ssc.append(swapped_segmentation_covering(seg.labels, scene.instances))
+        start = time.process_time()
         fused.integrate(seg, scene.pose)
+        fusion_cpu.append(time.process_time() - start)
     mesh = fused.mesh()
     truth = seq.instances_at(mesh.vertices)
     covering = swapped_segmentation_covering(mesh.vertex_attributes["instance"][None, :], truth[None, :])
@@ -95,6 +99,7 @@ def run_generated(seed: int, n_frames: int, width: int, height: int, config: Fus
             "covering_3d": float(covering), "id_consistency": consistency,
             "least_consistent": {seq.names[t]: v for t, v in worst},
             "fusion_ms": 1000 * median(fusion_times), "fusion_mean_ms": 1000 * float(np.mean(fusion_times)),
+            "fusion_cpu_ms": 1000 * median(fusion_cpu),
             "segmentation_ms": 1000 * median(seg_times), "mesh_vertices": len(mesh.vertices),
             "parts_ms": {k: 1000 * median([t[k] for t in fused.timings]) for k in PARTS},
             "parts_mean_ms": {k: 1000 * float(np.mean([t[k] for t in fused.timings])) for k in PARTS}}
@@ -169,10 +174,12 @@ def main(argv=None) -> int:
         rows = [[r["seed"], r["true_instances"], r["map_instances"], r["map_instances_3plus_frames"],
                  f"{r['per_frame_ssc']:.3f}", f"{r['fused_per_frame_ssc']:.3f}", f"{r['covering_3d']:.3f}",
                  f"{r['id_consistency']:.3f}", r["mesh_vertices"], f"{r['fusion_ms']:.0f}", f"{r['fusion_mean_ms']:.0f}",
+                 f"{r['fusion_cpu_ms']:.0f}",
                  f"{r['segmentation_ms']:.0f}", f"{r['fusion_ms'] / r['segmentation_ms']:.2f}"] for r in results["generated"]]
         print_table(f"generated sequences, {args.frames} frames of {args.size}, voxel {args.voxel} m",
                     ["seed", "true inst.", "map inst.", "map inst. ≥3 frames", "per-frame SSC", "fused per-frame SSC",
-                     "3D covering", "id consistency", "mesh vertices", "fusion ms", "fusion mean ms", "segmentation ms",
+                     "3D covering", "id consistency", "mesh vertices", "fusion ms", "fusion mean ms", "fusion CPU ms",
+                     "segmentation ms",
                      "ratio"], rows)
         print_table("fusion time per frame by part, median / mean ms", ["seed", *PARTS],
                     [[r["seed"], *(f"{r['parts_ms'][k]:.0f} / {r['parts_mean_ms'][k]:.0f}" for k in PARTS)]

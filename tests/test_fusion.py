@@ -121,9 +121,19 @@ def test_fragments_merge_and_earlier_frames_follow(seq):
     assert len(set(majority_ids(fused, seq, "table_top"))) == 1
 
 
+def assert_block_list_is_the_hash_maps(voxels):
+    """The map's own list of blocks and buffer indices (for the frames' block tables) is the grid's hash map."""
+    active = voxels.hashmap.active_buf_indices().numpy().astype(np.int64)
+    keys = voxels.hashmap.key_tensor().numpy()[active]
+    assert len(active) == len(voxels._keys) > 0
+    assert sorted(zip(map(tuple, keys.tolist()), active.tolist())) == \
+        sorted(zip(map(tuple, voxels._keys.tolist()), voxels._index.tolist()))
+
+
 def test_the_map_survives_growth_past_its_capacity(seq):
     reference = fuse_oracle(seq, config=CONFIG.replace(block_count=100_000))
     fused = fuse_oracle(seq, config=CONFIG.replace(block_count=8))  # grows (moving every block) several times
+    assert_block_list_is_the_hash_maps(fused._voxels)
     capacity = fused._voxels.hashmap.capacity()
     assert capacity > 8 and capacity < reference._voxels.hashmap.capacity()
     assert fused._voxels.block_count() == reference._voxels.block_count()
@@ -162,7 +172,74 @@ def test_instances_seen_in_few_frames_are_left_out_of_the_summary(seq, tmp_path)
         FusionConfig(min_frames=0)
 
 
-@pytest.mark.parametrize("resolution", [4, 16])
+def test_frame_blocks_hold_the_surface_in_fewer_voxels_than_open3d(seq, monkeypatch):
+    import open3d as o3d
+    import open3d.core as o3c
+
+    from scenecut3d.fusion import _voxels
+
+    voxels = InstanceMap(CONFIG)._voxels  # 4³ blocks, margin half the truncation distance
+    frame, pose = seq.scenes[2].frame(), seq.poses[2]
+    depth, k = np.nan_to_num(frame.depth, nan=0.0), frame.intrinsics.matrix
+    blocks = voxels.frame_blocks(depth, k, pose)
+    assert blocks.dtype == np.int32 and len(np.unique(blocks, axis=0)) == len(blocks)  # Open3D needs them unique
+    # the voxels of every second pixel's surface point, and of the points margin in front of and behind it
+    xyz = frame.xyz[::2, ::2].reshape(-1, 3)
+    xyz = xyz[np.isfinite(xyz[:, 2])]
+    held = {tuple(b) for b in blocks}
+    for offset in (-voxels.margin, 0.0, voxels.margin):
+        points = xyz * ((xyz[:, 2] + offset) / xyz[:, 2])[:, None] @ pose[:3, :3].T + pose[:3, 3]
+        of_points = np.floor_divide(voxels.voxels_of(points), voxels.res)
+        assert np.mean([tuple(b) in held for b in of_points]) > 0.999  # float32 rounding may move a boundary point
+    # Open3D's own blocks (8³, every fourth pixel's ray, the whole truncation distance) hold far more voxels
+    grid = o3d.t.geometry.VoxelBlockGrid(("tsdf", "weight"), (o3c.float32, o3c.float32), (1, 1), CONFIG.voxel_size, 8, 100)
+    theirs = grid.compute_unique_block_coordinates(o3d.t.geometry.Image(o3c.Tensor(depth[:, :, None].astype(np.float32))),
+                                                   o3c.Tensor(k), o3c.Tensor(np.linalg.inv(pose)), 1.0, CONFIG.depth_max,
+                                                   CONFIG.sdf_trunc / CONFIG.voxel_size)
+    assert len(blocks) * 4 ** 3 < 0.8 * theirs.shape[0] * 8 ** 3
+    # a wider margin: more blocks, among them (nearly: the samples along the rays differ) all of the default's
+    wide = {tuple(b) for b in InstanceMap(CONFIG.replace(block_margin=CONFIG.sdf_trunc))._voxels.frame_blocks(depth, k, pose)}
+    assert len(wide) > 1.1 * len(blocks) and len(held & wide) > 0.95 * len(held)
+    # nothing within range: no blocks
+    assert voxels.frame_blocks(np.zeros_like(depth), k, pose).shape == (0, 3)
+    # a box too large to mark: the same blocks by sorting
+    monkeypatch.setattr(_voxels, "_MAX_MARK", 0)
+    np.testing.assert_array_equal(voxels.frame_blocks(depth, k, pose), blocks)
+
+
+def test_without_colour_the_map_is_the_same_but_grey(seq):
+    coloured, grey = fuse_oracle(seq), fuse_oracle(seq, config=CONFIG.replace(color=False))
+    for k in range(len(seq.scenes)):
+        np.testing.assert_array_equal(grey.labels_for(k), coloured.labels_for(k))
+    assert [(i.id, i.kind, i.frames, i.voxel_count) for i in grey.instances] == \
+        [(i.id, i.kind, i.frames, i.voxel_count) for i in coloured.instances]
+    mesh, reference = grey.mesh(), coloured.mesh()
+    np.testing.assert_array_equal(np.unique(mesh.vertices, axis=0), np.unique(reference.vertices, axis=0))  # any order
+    assert len(np.unique(mesh.visual.vertex_colors[:, :3], axis=0)) == 1  # one grey
+    assert len(np.unique(reference.visual.vertex_colors[:, :3], axis=0)) > 100
+    with pytest.raises(TypeError, match="color must be True or False"):
+        FusionConfig(color="yes")
+
+
+def test_a_frames_block_table_answers_as_the_hash_map(seq):
+    fused = fuse_oracle(seq)
+    voxels = fused._voxels
+    assert_block_list_is_the_hash_maps(voxels)
+    frame, pose = seq.scenes[1].frame(), seq.poses[1]
+    blocks = voxels.frame_blocks(np.nan_to_num(frame.depth, nan=0.0), frame.intrinsics.matrix, pose)
+    voxels.begin_frame(blocks, reach=3)
+    assert voxels._table is not None
+    rng = np.random.default_rng(0)
+    lo, hi = blocks.min(axis=0) - 3, blocks.max(axis=0) + 3  # inside and outside the table's box
+    queries = np.concatenate([blocks, rng.integers(lo, hi + 1, size=(5000, 3))]).astype(np.int32)
+    expected = voxels._hash_find(queries)
+    assert (expected >= 0).sum() > len(blocks) // 2 and (expected < 0).sum() > 100
+    np.testing.assert_array_equal(voxels._find(queries), expected)
+    voxels.end_frame()
+    assert voxels._table is None
+
+
+@pytest.mark.parametrize("resolution", [2, 8, 16])
 def test_block_resolution(seq, resolution):
     fused = fuse_oracle(seq, config=CONFIG.replace(block_resolution=resolution))
     ids = majority_ids(fused, seq, "floor")
@@ -280,7 +357,10 @@ def test_frames_of_different_sizes(seq):
                                (dict(block_resolution=32), ValueError, "block_resolution must be <= 16"),
                                (dict(block_resolution="8"), TypeError, "block_resolution must be an integer"),
                                (dict(block_count=0), ValueError, "block_count must be >= 1"),
-                               (dict(block_count=2.5), TypeError, "block_count must be an integer")]:
+                               (dict(block_count=2.5), TypeError, "block_count must be an integer"),
+                               (dict(block_margin=0), ValueError, "block_margin must be positive"),
+                               (dict(block_margin=0.05), ValueError, r"block_margin \(0.05 m\) must be at most sdf_trunc"),
+                               (dict(block_margin="0.02"), TypeError, "block_margin must be a number")]:
         with pytest.raises(error, match=needle):
             FusionConfig(**bad)
     assert FusionConfig().block_count is None and FusionConfig(block_count=500).block_count == 500

@@ -223,8 +223,9 @@ class Registry:
                 record.n += len(pts)
                 record.s = record.s + total
                 record.ss = record.ss + outer
-                if len(pts):
-                    record.lo, record.hi = np.minimum(record.lo, pts.min(axis=0)), np.maximum(record.hi, pts.max(axis=0))
+                if len(pts):  # per column: numpy's reductions over the short axis of an (n, 3) array are slow
+                    record.lo = np.minimum(record.lo, [pts[:, a].min() for a in range(3)])
+                    record.hi = np.maximum(record.hi, [pts[:, a].max() for a in range(3)])
             else:
                 record.object_points += n_s[r]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from .._validate import integer, number
+from .._validate import boolean, integer, number
 
 __all__ = ["FusionConfig"]
 
@@ -52,10 +52,23 @@ class FusionConfig:
         paths, 2 leaves 15–21 of 45–68 instances (15 true ones), keeps all but one of those with 500 voxels
         or more and raises the 3-D covering by 0.003–0.014; 3 or more starts to drop objects seen late.
     block_resolution : int
-        Voxels per edge of the grid's blocks (2 to 16, default 8). The grid allocates, and every frame integrates,
-        whole blocks, those Open3D finds along every fourth pixel's ray: smaller blocks hold and integrate fewer
-        voxels but leave holes where those rays are sparse on the surface (at 4, 14–15 % fewer mesh vertices on
-        generated paths at 1 cm), larger ones integrate more voxels.
+        Voxels per edge of the grid's blocks (2 to 16, default 4). The grid allocates, and every frame integrates,
+        whole blocks: those of the voxels within ``block_margin`` of the frame's depth along the rays of every
+        ``max(1, block_resolution // 2)``-th pixel. Smaller blocks hold fewer voxels of free space around the
+        surface but need more rays and more blocks: per 640×480 frame at 1 cm on generated paths, 4 integrates
+        1.9–2.1 M voxels (30–33 thousand blocks), 8 integrates 2.9–3.2 M (Open3D's own block search at 8³, every
+        fourth pixel's ray within ``sdf_trunc``: 3.5–3.7 M), 2 and 3 need 70–210 thousand blocks, slower to
+        activate than the voxels they save.
+    block_margin : float or None
+        Blocks are allocated where the frame's surface is within this distance (metres, along the depth axis;
+        at most ``sdf_trunc``); None (default): half ``sdf_trunc``. Their voxels integrate the full truncated
+        distance; the mesh and the instance labels need only the voxels next to the surface (``sdf_trunc``
+        instead: 2.3–2.6 M voxels per frame at 4³, the same 3-D covering).
+    color : bool
+        Integrate the frames' colour (default True). Without it the map holds 16 instead of 28 bytes per voxel,
+        Open3D's TSDF integration takes about a fifth less time (75 → 58 ms of CPU per 640×480 frame at 1 cm)
+        and the mesh, the GLB and ``render(by="color")`` are grey; the mesh's surface, the instances and the
+        frames' labels are the same.
     block_count : int or None
         Blocks allocated up front; None (default): three times the first frame's blocks. The grid grows, at least
         doubling, when a frame needs more; a growth copies the whole map (1–3 s for a room at 1 cm).
@@ -73,7 +86,9 @@ class FusionConfig:
     plane_distance: float = 0.05
     merge_frames: int = 2
     min_frames: int = 2
-    block_resolution: int = 8
+    block_resolution: int = 4
+    block_margin: float | None = None
+    color: bool = True
     block_count: int | None = None
 
     def __post_init__(self):
@@ -91,6 +106,11 @@ class FusionConfig:
             raise ValueError(f"block_resolution must be <= 16, got {self.block_resolution}")
         if self.block_count is not None:
             object.__setattr__(self, "block_count", integer(self.block_count, "block_count", minimum=1))
+        object.__setattr__(self, "color", boolean(self.color, "color"))
+        if self.block_margin is not None:
+            object.__setattr__(self, "block_margin", number(self.block_margin, "block_margin", positive=True))
+            if self.block_margin > self.sdf_trunc:
+                raise ValueError(f"block_margin ({self.block_margin} m) must be at most sdf_trunc ({self.sdf_trunc} m)")
         if self.sdf_trunc < self.voxel_size:
             raise ValueError(f"sdf_trunc ({self.sdf_trunc} m) must be at least voxel_size ({self.voxel_size} m)")
 

@@ -37,7 +37,9 @@ class InstanceMap:
     ----------
     timings : list of dict
         Per integrated frame, seconds: ``"segmentation"`` (0 for a given Segmentation),
-        ``"fusion"`` (everything else: TSDF, look-up, association, votes) and its parts.
+        ``"fusion"`` (everything else) and its parts: ``"blocks"`` (the frame's blocks and their table),
+        ``"lookup"`` (the map at the frame's points), ``"tsdf"`` (Open3D's integration), ``"associate"``,
+        ``"vote"``.
 
     Examples
     --------
@@ -59,7 +61,8 @@ class InstanceMap:
         self.config = config or FusionConfig()
         self._segmenter, self._segmentation_config = segmenter, segmentation_config
         self._voxels = VoxelMap(self.config.voxel_size, self.config.sdf_trunc, self.config.depth_max,
-                                self.config.block_resolution, self.config.block_count)
+                                self.config.block_resolution, self.config.block_count, self.config.block_margin,
+                                self.config.color)
         self._registry = Registry(self.config)
         self._frames: list = []  # per frame: (uint16 segment labels, segment id -> global id at the time, name)
         self._shape = None
@@ -129,47 +132,53 @@ class InstanceMap:
         world = xyz_s[usable].astype(np.float64) @ rotation.T + translation
         seg_of_point = labels_s[usable]
         lap = time.perf_counter()
-
-        # the map as it was before this frame, at the frame's surface points
-        rays = world - translation
-        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
-        reach = int(np.ceil(cfg.sdf_trunc / cfg.voxel_size))
-        flat = self._voxels.flat_of(world)
-        before, _ = self._voxels.labels_at(world, rays, reach, corners=False, flat=flat)
-        before = self._registry.resolve(before)
-        t_lookup = time.perf_counter() - lap
-
-        lap = time.perf_counter()
         depth = np.nan_to_num(frame.depth, nan=0.0)
-        capacity = self._voxels.hashmap.capacity()
-        self._voxels.integrate(depth, frame.color, frame.intrinsics.matrix, pose)
-        t_tsdf = time.perf_counter() - lap
+        blocks = self._voxels.frame_blocks(depth, frame.intrinsics.matrix, pose)
+        reach = int(np.ceil(cfg.sdf_trunc / cfg.voxel_size))
+        self._voxels.begin_frame(blocks, reach)  # the frame's block look-ups from a table, not the hash map
+        t_blocks = time.perf_counter() - lap
+        try:
+            # the map as it was before this frame, at the frame's surface points
+            lap = time.perf_counter()
+            rays = world - translation
+            rays /= np.sqrt(rays[:, 0] ** 2 + rays[:, 1] ** 2 + rays[:, 2] ** 2)[:, None]  # np.linalg.norm, faster
+            flat = self._voxels.flat_of(world)
+            before, _ = self._voxels.labels_at(world, rays, reach, corners=False, flat=flat)
+            before = self._registry.resolve(before)
+            t_lookup = time.perf_counter() - lap
 
-        lap = time.perf_counter()
-        ids = np.array([s.id for s in seg.segments], np.int64)
-        lut_index = np.full(int(max(ids.max(initial=0), seg.labels.max(initial=0))) + 1, -1, np.int64)
-        lut_index[ids] = np.arange(len(ids))
-        point_segment = lut_index[seg_of_point]
-        keep = point_segment >= 0
-        planes = []
-        for s in seg.segments:
-            if s.kind == "plane" and s.plane is not None:
-                normal = rotation @ s.plane[:3]
-                planes.append(np.array([*normal, s.plane[3] - normal @ translation]))
-            else:
-                planes.append(None)
-        segments = FrameSegments(ids, [s.kind for s in seg.segments], planes, point_segment[keep], world[keep],
-                                 translation.copy())
-        assigned = self._registry.associate(index, segments, before[keep])
-        t_associate = time.perf_counter() - lap
+            lap = time.perf_counter()
+            capacity = self._voxels.hashmap.capacity()
+            self._voxels.integrate(blocks, depth, frame.color, frame.intrinsics.matrix, pose)
+            t_tsdf = time.perf_counter() - lap
 
-        lap = time.perf_counter()
-        # the points' voxels: those allocated before keep their place unless the grid grew (and moved every block)
-        flat = flat[keep]
-        redo = slice(None) if self._voxels.hashmap.capacity() != capacity else flat < 0
-        flat[redo] = self._voxels.flat_of(world[keep][redo])
-        self._voxels.vote(flat, assigned[point_segment[keep]].astype(np.int32), self._registry.root)
-        t_vote = time.perf_counter() - lap
+            lap = time.perf_counter()
+            ids = np.array([s.id for s in seg.segments], np.int64)
+            lut_index = np.full(int(max(ids.max(initial=0), seg.labels.max(initial=0))) + 1, -1, np.int64)
+            lut_index[ids] = np.arange(len(ids))
+            point_segment = lut_index[seg_of_point]
+            keep = point_segment >= 0
+            planes = []
+            for s in seg.segments:
+                if s.kind == "plane" and s.plane is not None:
+                    normal = rotation @ s.plane[:3]
+                    planes.append(np.array([*normal, s.plane[3] - normal @ translation]))
+                else:
+                    planes.append(None)
+            segments = FrameSegments(ids, [s.kind for s in seg.segments], planes, point_segment[keep], world[keep],
+                                     translation.copy())
+            assigned = self._registry.associate(index, segments, before[keep])
+            t_associate = time.perf_counter() - lap
+
+            lap = time.perf_counter()
+            # the points' voxels: those allocated before keep their place unless the grid grew (and moved every block)
+            flat = flat[keep]
+            redo = slice(None) if self._voxels.hashmap.capacity() != capacity else flat < 0
+            flat[redo] = self._voxels.flat_of(world[keep][redo])
+            self._voxels.vote(flat, assigned[point_segment[keep]].astype(np.int32), self._registry.root)
+            t_vote = time.perf_counter() - lap
+        finally:
+            self._voxels.end_frame()
 
         lut = np.zeros(len(lut_index), np.int32)
         lut[ids] = assigned
@@ -177,8 +186,8 @@ class InstanceMap:
         self._frames.append((seg.labels.astype(compact), lut, f"{index:06d}" if name is None else str(name)))
         self._cache = None
         fusion = time.perf_counter() - start
-        self.timings.append({"segmentation": seg_time, "fusion": fusion, "lookup": t_lookup, "tsdf": t_tsdf,
-                             "associate": t_associate, "vote": t_vote})
+        self.timings.append({"segmentation": seg_time, "fusion": fusion, "blocks": t_blocks, "lookup": t_lookup,
+                             "tsdf": t_tsdf, "associate": t_associate, "vote": t_vote})
         return self.labels_for(index)
 
     # -- results --------------------------------------------------------------------------------

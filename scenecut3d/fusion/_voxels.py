@@ -20,6 +20,10 @@ __all__ = ["VoxelMap"]
 
 #: With an automatic capacity, the grid starts with room for this many times the first frame's blocks.
 _AUTO_CAPACITY_FRAMES = 3
+#: Largest box (in blocks) of a frame's block table (int32 entries: 32 MB); a larger frame keeps the hash map.
+_MAX_TABLE = 1 << 23
+#: Largest box (in blocks) :meth:`VoxelMap.frame_blocks` removes duplicates in by marking (bytes: 64 MB).
+_MAX_MARK = 1 << 26
 
 
 class VoxelMap:
@@ -31,27 +35,39 @@ class VoxelMap:
         As :class:`~scenecut3d.fusion.FusionConfig`.
     block_resolution : int
         Voxels per block edge.
+    block_margin : float or None
+        As :class:`~scenecut3d.fusion.FusionConfig` (None: half ``sdf_trunc``).
+    color : bool
+        Whether the grid holds and integrates the frames' colour.
     block_count : int or None
         Blocks allocated up front; None: three times the first frame's blocks, allocated then.
     """
 
-    def __init__(self, voxel_size: float, sdf_trunc: float, depth_max: float, block_resolution: int = 8,
-                 block_count: int | None = None):
+    def __init__(self, voxel_size: float, sdf_trunc: float, depth_max: float, block_resolution: int = 4,
+                 block_count: int | None = None, block_margin: float | None = None, color: bool = True):
         import open3d as o3d
         import open3d.core as o3c
 
         self.o3d, self.o3c = o3d, o3c
         self.voxel = voxel_size
         self.trunc_voxels = sdf_trunc / voxel_size
+        self.margin = sdf_trunc / 2 if block_margin is None else block_margin
         self.depth_max = depth_max
         self.res = int(block_resolution)
         self.auto_capacity = block_count is None
+        self.color = bool(color)
+        attrs = [("tsdf", o3c.float32, 1), ("weight", o3c.float32, 1), ("color", o3c.float32, 3),
+                 ("label", o3c.int32, 1), ("votes", o3c.int32, 1)]
+        if not self.color:
+            del attrs[2]
         self.grid = o3d.t.geometry.VoxelBlockGrid(
-            attr_names=("tsdf", "weight", "color", "label", "votes"),
-            attr_dtypes=(o3c.float32, o3c.float32, o3c.float32, o3c.int32, o3c.int32),
-            attr_channels=(1, 1, 3, 1, 1), voxel_size=voxel_size, block_resolution=self.res,
+            attr_names=tuple(a[0] for a in attrs), attr_dtypes=tuple(a[1] for a in attrs),
+            attr_channels=tuple(a[2] for a in attrs), voxel_size=voxel_size, block_resolution=self.res,
             block_count=1 if block_count is None else block_count, device=o3c.Device("CPU:0"))
         self.hashmap = self.grid.hashmap()  # shares the grid's hash map (and its growth)
+        self._table = None  # the frame's _BlockTable between begin_frame and end_frame
+        # every allocated block and its buffer index (Open3D's active_buf_indices scans the whole hash map)
+        self._keys, self._index = np.zeros((0, 3), np.int32), np.zeros(0, np.int64)
 
     # -- TSDF -----------------------------------------------------------------------------------
     def _make_room(self, n_blocks: int) -> None:
@@ -72,55 +88,138 @@ class VoxelMap:
         if target > capacity:
             self.hashmap.reserve(target)
 
-    def integrate(self, depth: np.ndarray, color: np.ndarray, intrinsic: np.ndarray, pose: np.ndarray) -> None:
-        """Integrate a depth (metres, 0 invalid) + colour image at a camera-to-world ``pose``.
+    def frame_blocks(self, depth: np.ndarray, intrinsic: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """(M, 3) int32 coordinates of the blocks a frame integrates at a camera-to-world ``pose``.
 
-        The frame's blocks are those Open3D's ``compute_unique_block_coordinates`` finds along the rays of every
-        fourth pixel within the truncation distance. New blocks get no label: the grid does not initialise the extra
-        channels.
+        The blocks of the voxels within ``block_margin`` (along the depth axis) of the depth of every
+        ``max(1, r // 2)``-th pixel in both directions, sampled at most half a block apart along each ray.
+        Open3D's ``compute_unique_block_coordinates`` does this along every fourth pixel's ray (fixed) within
+        the integration's truncation distance: too sparse for 4³ blocks (holes) and a band wider than the surface
+        needs; this is the same sampling in numpy, per axis in float32, with the duplicates removed by marking
+        a dense box of the frame's blocks (faster here than Open3D's concurrent hash set).
         """
-        o3d, o3c = self.o3d, self.o3c
-        if not ((depth > 0) & (depth <= self.depth_max)).any():
+        stride = max(1, self.res // 2)
+        d = depth[::stride, ::stride]
+        rows, cols = np.nonzero((d > 0) & (d <= self.depth_max))
+        if not len(rows):
+            return np.zeros((0, 3), np.int32)
+        z = d[rows, cols].astype(np.float32)
+        ray_x = ((cols * stride - intrinsic[0, 2]) / intrinsic[0, 0]).astype(np.float32)
+        ray_y = ((rows * stride - intrinsic[1, 2]) / intrinsic[1, 1]).astype(np.float32)
+        samples = int(np.ceil(2 * self.margin / (self.res * self.voxel / 2))) + 1
+        offsets = np.linspace(-self.margin, self.margin, samples, dtype=np.float32)
+        depths = [np.clip(z + offset, 0, self.depth_max) for offset in offsets]
+        rotation, translation = pose[:3, :3] / self.voxel, pose[:3, 3] / self.voxel  # to voxel units
+        axes = []
+        for a in range(3):  # block coordinate of the voxel (nearest centre) of every sample, one axis at a time
+            along = ray_x * np.float32(rotation[a, 0]) + ray_y * np.float32(rotation[a, 1]) + np.float32(rotation[a, 2])
+            voxel = np.concatenate([np.rint(along * t + np.float32(translation[a])) for t in depths])
+            axes.append(np.floor(voxel / self.res).astype(np.int32))
+        origin = np.array([int(a.min()) for a in axes])
+        dims = np.array([int(a.max()) + 1 for a in axes]) - origin
+        bx, by, bz = (axes[a].astype(np.int64) - origin[a] for a in range(3))
+        code = (bx * dims[1] + by) * dims[2] + bz
+        if np.prod(dims) <= _MAX_MARK:
+            mark = np.zeros(int(np.prod(dims)), bool)
+            mark[code] = True
+            code = np.flatnonzero(mark)
+        else:  # a box too large to mark (fine voxels, far depth): sort instead
+            code = np.unique(code)
+        rest, z_block = np.divmod(code, dims[2])
+        x_block, y_block = np.divmod(rest, dims[1])
+        return (np.stack([x_block, y_block, z_block], axis=1) + origin).astype(np.int32)
+
+    def integrate(self, blocks: np.ndarray, depth: np.ndarray, color: np.ndarray, intrinsic: np.ndarray,
+                  pose: np.ndarray) -> None:
+        """Integrate a depth (metres, 0 invalid) + colour image at a camera-to-world ``pose`` into its ``blocks``
+        (:meth:`frame_blocks`).
+
+        New blocks get no label: the grid does not initialise the extra channels.
+        """
+        if not len(blocks):
             return  # nothing to integrate (Open3D raises when no block is touched)
+        o3d, o3c = self.o3d, self.o3c
         depth_image = o3d.t.geometry.Image(o3c.Tensor(np.ascontiguousarray(depth[:, :, None], dtype=np.float32)))
-        color_image = o3d.t.geometry.Image(o3c.Tensor(np.ascontiguousarray(color, dtype=np.float32) / 255.0))
-        k = o3c.Tensor(intrinsic, o3c.float64)
-        extrinsic = o3c.Tensor(np.linalg.inv(pose), o3c.float64)
-        blocks = self.grid.compute_unique_block_coordinates(depth_image, k, extrinsic, 1.0, self.depth_max,
-                                                            self.trunc_voxels)
-        if blocks.shape[0] == 0:
-            return
-        _, existed = self.hashmap.find(blocks)
-        existed = existed.numpy()
-        self._make_room(blocks.shape[0])
-        self.grid.integrate(blocks, depth_image, color_image, k, extrinsic, 1.0, self.depth_max, self.trunc_voxels)
-        if not existed.all():
-            index, _ = self.hashmap.find(o3c.Tensor(np.ascontiguousarray(blocks.numpy()[~existed])))
-            index = index.numpy().astype(np.int64)
+        images = [depth_image]
+        if self.color:
+            images.append(o3d.t.geometry.Image(o3c.Tensor(np.ascontiguousarray(color, dtype=np.float32) / 255.0)))
+        new = self._find(blocks) < 0
+        capacity = self.hashmap.capacity()
+        self._make_room(len(blocks))
+        self.grid.integrate(o3c.Tensor(blocks), *images, o3c.Tensor(intrinsic, o3c.float64),
+                            o3c.Tensor(np.linalg.inv(pose), o3c.float64), 1.0, self.depth_max, self.trunc_voxels)
+        grew = self.hashmap.capacity() != capacity
+        if grew:  # every block moved
+            self._index = self._hash_find(self._keys)
+        if new.any():
+            index = self._hash_find(blocks[new])
+            self._keys, self._index = np.concatenate([self._keys, blocks[new]]), np.concatenate([self._index, index])
+            if self._table is not None and not grew:
+                self._table.put(blocks[new], index)
             self._channel("label")[index] = 0
             self._channel("votes")[index] = 0
+        if self._table is not None and grew:
+            self._table.fill(self)
 
     def _channel(self, name: str) -> np.ndarray:
         """(capacity, r, r, r) view of an int32 channel (fetched anew: the buffers move when the grid grows)."""
         return self.grid.attribute(name).numpy()[..., 0]
 
     # -- voxel look-up ----------------------------------------------------------------------------
+    def begin_frame(self, blocks: np.ndarray, reach: int) -> None:
+        """Answer block look-ups from a table of the map's blocks in the box of a frame's ``blocks`` (and ``reach``
+        voxels around it) until :meth:`end_frame`; outside the box, or if the box is too large, the hash map answers."""
+        if not len(blocks):
+            return
+        pad = reach // self.res + 1
+        lo = np.array([blocks[:, a].min() for a in range(3)], np.int64) - pad
+        hi = np.array([blocks[:, a].max() for a in range(3)], np.int64) + pad
+        if np.prod(hi - lo + 1) <= _MAX_TABLE:
+            self._table = _BlockTable(lo, hi)
+            self._table.fill(self)
+
+    def end_frame(self) -> None:
+        """Back to the hash map for block look-ups."""
+        self._table = None
+
+    def _hash_find(self, blocks: np.ndarray) -> np.ndarray:
+        """Buffer index of each block coordinate (n, 3), -1 where unallocated, from the grid's hash map."""
+        if not len(blocks):
+            return np.zeros(0, np.int64)  # Open3D refuses to look up no keys
+        index, found = self.hashmap.find(self.o3c.Tensor(np.ascontiguousarray(blocks, dtype=np.int32)))
+        index = index.numpy().astype(np.int64)
+        index[~found.numpy()] = -1
+        return index
+
+    def _find(self, blocks: np.ndarray) -> np.ndarray:
+        """Buffer index of each block coordinate (n, 3), -1 where unallocated (from the frame's table, if any)."""
+        if self._table is None:
+            return self._hash_find(blocks)
+        index = self._table.find(blocks)
+        outside = np.flatnonzero(index == _BlockTable.OUTSIDE)
+        if len(outside):
+            index[outside] = self._hash_find(blocks[outside])
+        return index
+
     def _flat(self, voxels: np.ndarray) -> np.ndarray:
         """Flat index (block buffer index · r³ + z·r² + y·r + x) of integer voxel coordinates, -1 where unallocated."""
         if not len(voxels):
             return np.zeros(0, np.int64)
         res = self.res
-        blocks = np.floor_divide(voxels, res)
-        local = voxels - blocks * res
-        index, found = self.hashmap.find(self.o3c.Tensor(np.ascontiguousarray(blocks, dtype=np.int32)))
-        index, found = index.numpy().astype(np.int64), found.numpy()
-        flat = index * res ** 3 + local[:, 2] * res * res + local[:, 1] * res + local[:, 0]
-        flat[~found] = -1
+        voxels = voxels.astype(np.int32, copy=False)
+        if res & (res - 1):
+            blocks = np.floor_divide(voxels, res)
+            local = voxels - blocks * res
+        else:  # a power of two: the shift and mask are the floor division and its remainder, negatives included
+            blocks, local = voxels >> (res.bit_length() - 1), voxels & (res - 1)
+        index = self._find(blocks)
+        flat = index * res ** 3 + ((local[:, 2] * res + local[:, 1]) * res + local[:, 0])
+        flat[index < 0] = -1
         return flat
 
     def voxels_of(self, points: np.ndarray) -> np.ndarray:
-        """Integer voxel coordinates of world points (the voxel whose centre is nearest)."""
-        return np.rint(points / self.voxel).astype(np.int64)
+        """Integer (int32) voxel coordinates of world points (the voxel whose centre is nearest)."""
+        return np.rint(points / self.voxel).astype(np.int32)
 
     def flat_of(self, points: np.ndarray) -> np.ndarray:
         """Flat index of the voxel of each world point (:meth:`voxels_of`), -1 where unallocated."""
@@ -140,8 +239,8 @@ class VoxelMap:
 
         def read(flat):
             ok = flat >= 0
-            lab, vot = np.zeros(len(flat), np.int32), np.zeros(len(flat), np.int32)
-            lab[ok], vot[ok] = labels[flat[ok]], votes[flat[ok]]
+            lab, vot = labels.take(flat, mode="clip"), votes.take(flat, mode="clip")  # -1 reads voxel 0, zeroed next
+            vot[~ok] = 0
             lab[vot <= 0] = 0
             return lab, vot, ok
 
@@ -212,3 +311,40 @@ class VoxelMap:
 
     def block_count(self) -> int:
         return int(self.hashmap.size())
+
+
+class _BlockTable:
+    """The buffer index of every block of the map inside a box (a dense int32 array; -1 where unallocated).
+
+    A frame's many block look-ups (its points, their neighbours along their rays, its votes) are array reads here
+    instead of calls into Open3D's hash map (about half the time of the same look-ups there, measured on 640×480
+    frames at 1 cm).
+    """
+
+    OUTSIDE = -2
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray):
+        self.lo, self.dims = lo, hi - lo + 1
+        self.table = np.empty(int(np.prod(self.dims)), np.int32)
+
+    def _codes(self, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, y, z = (blocks[:, a].astype(np.int64) - self.lo[a] for a in range(3))
+        inside = (x >= 0) & (x < self.dims[0]) & (y >= 0) & (y < self.dims[1]) & (z >= 0) & (z < self.dims[2])
+        return (x * self.dims[1] + y) * self.dims[2] + z, inside
+
+    def fill(self, voxels: VoxelMap) -> None:
+        """Every allocated block of the map inside the box, at its current buffer index."""
+        self.table.fill(-1)
+        code, inside = self._codes(voxels._keys)
+        self.table[code[inside]] = voxels._index[inside]
+
+    def put(self, blocks: np.ndarray, index: np.ndarray) -> None:
+        """Newly allocated blocks (all inside the box)."""
+        self.table[self._codes(blocks)[0]] = index
+
+    def find(self, blocks: np.ndarray) -> np.ndarray:
+        """Buffer index of each block coordinate (n, 3): -1 unallocated, :attr:`OUTSIDE` outside the box."""
+        code, inside = self._codes(blocks)
+        index = self.table.take(code, mode="clip").astype(np.int64)
+        index[~inside] = self.OUTSIDE
+        return index
