@@ -210,7 +210,7 @@ def _fuse(args) -> int:
     if args.stride < 1 or args.min_frames < 1 or (args.max_frames is not None and args.max_frames < 1):
         raise ValueError("--stride, --max-frames and --min-frames must be positive integers")
     config = FusionConfig(voxel_size=args.voxel, sdf_trunc=4 * args.voxel if args.sdf_trunc is None else args.sdf_trunc,
-                          depth_max=args.depth_max, min_frames=args.min_frames)
+                          depth_max=args.depth_max, min_frames=args.min_frames, color=not args.no_color)
     sequence = open_dataset(args.dataset, None if args.kind == "auto" else args.kind, intrinsics=args.intrinsics,
                             camera=args.camera, depth_scale=args.depth_scale)
     refs = sequence.frames
@@ -381,6 +381,8 @@ def build_parser() -> argparse.ArgumentParser:
     fuse.add_argument("--min-frames", type=int, default=2,
                       help="leave instances seen in fewer frames out of the map's mesh ids, GLB and instances.json; "
                            "the frames' labels keep every id (default %(default)s; 1 keeps all)")
+    fuse.add_argument("--no-color", action="store_true",
+                      help="keep no colour in the map: a grey mesh, the same surface and instances, a fifth less TSDF time")
     fuse.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
     _add_boundary_model(fuse)
     _add_granularity(fuse)

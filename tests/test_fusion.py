@@ -397,6 +397,11 @@ def test_cli_fuse(seq, tmp_path, capsys):
     assert min(len(i["frames"]) for i in summary["instances"]) >= 2
     assert main(["fuse", str(tmp_path / "icl"), "-o", str(tmp_path / "bad"), "--min-frames", "0"]) == 2
     assert "--min-frames" in capsys.readouterr().err
+    grey = tmp_path / "grey"
+    assert main(["fuse", str(tmp_path / "icl"), "-o", str(grey), "--voxel", "0.03", "--max-frames", "3", "--no-color"]) == 0
+    capsys.readouterr()
+    without_color = json.loads((grey / "instances.json").read_text())["instances"]
+    assert [(i["id"], i["kind"], i["voxel_count"]) for i in without_color] == [(i["id"], i["kind"], i["voxel_count"]) for i in summary["instances"]]
 
     write_icl(seq, tmp_path / "flat", with_trajectory=False)
     assert main(["fuse", str(tmp_path / "flat"), "-o", str(tmp_path / "out2")]) == 2
