@@ -26,10 +26,16 @@ __all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_l
 def hsv_cone(rgb: np.ndarray) -> np.ndarray:
     """(…, 3) uint8 RGB → (…, 3) float32 HSV cone coordinates ``(s cos 2πh, s sin 2πh, v)``, so hue wraps around."""
     rgb = np.asarray(rgb)
-    flat = np.ascontiguousarray(rgb.reshape(-1, 1, 3), dtype=np.float32) * np.float32(1 / 255)
-    hsv = cv2.cvtColor(flat, cv2.COLOR_RGB2HSV).reshape(rgb.shape)
-    hue = np.deg2rad(hsv[..., 0])
-    return np.stack([hsv[..., 1] * np.cos(hue), hsv[..., 1] * np.sin(hue), hsv[..., 2]], axis=-1).astype(np.float32)
+    flat = np.array(rgb.reshape(-1, 1, 3), dtype=np.float32, order="C")
+    flat *= np.float32(1 / 255)
+    hsv = cv2.cvtColor(flat, cv2.COLOR_RGB2HSV).reshape(-1, 3)
+    # np.deg2rad's float32 product x·(π/180): equal to it on every finite float32 (checked), without its slower loop.
+    hue = hsv[:, 0] * np.float32(np.float32(np.pi) / np.float32(180))
+    cone = np.empty_like(hsv)
+    np.multiply(hsv[:, 1], np.cos(hue), out=cone[:, 0])
+    np.multiply(hsv[:, 1], np.sin(hue), out=cone[:, 1])
+    cone[:, 2] = hsv[:, 2]
+    return cone.reshape(rgb.shape)
 
 
 def objectness(levels: np.ndarray, parents: np.ndarray, l_mid: float = 0.3, sigma_l: float = 0.2) -> np.ndarray:
@@ -249,10 +255,14 @@ def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels
     the upsampling adds (a few such pixels 10 cm off make a table too rough to be a plane).
     """
     if len(planes):
-        plane = planes[np.maximum(labels - 1, 0)].astype(np.float32)
+        # Only labelled pixels are tested: (N, 3) rows of the same float32 values take einsum's same path.
+        inliers = np.flatnonzero(labels)
+        plane = np.take(planes.astype(np.float32), labels.ravel()[inliers] - 1, axis=0)
         with np.errstate(invalid="ignore"):  # no depth: no inlier
-            near = np.abs(np.einsum("hwi,hwi->hw", frame.xyz, plane[..., :3]) + plane[..., 3]) <= config.sigma_d
-        labels = np.where(near, labels, 0)
+            near = np.abs(np.einsum("ni,ni->n", np.take(frame.xyz.reshape(-1, 3), inliers, axis=0), plane[:, :3])
+                          + plane[:, 3]) <= config.sigma_d
+        labels = labels.copy()
+        labels.ravel()[inliers[~near]] = 0
     pieces = region_moments(frame.xyz, normals, colors, labels - 1, len(planes))
     group = _merge_coplanar(pieces, planes, config)
     n_groups = int(group.max()) + 1 if len(group) else 0
@@ -313,12 +323,20 @@ def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -
     # PCL's planes first (robust fits), then the nodes', each group largest first.
     proposals = proposals[np.lexsort((-count[proposals], pool.source_node[proposals] >= 0))]
     redundant = _redundant(own.take(proposals), planes[proposals], config)
+    # Greedy: each proposal no kept one makes redundant is kept; the loop runs once per kept proposal.
     kept: list[int] = []
-    for i in range(len(proposals)):
-        if not redundant[i, kept].any():
-            kept.append(i)
-            if len(kept) == config.max_plane_candidates:
-                break
+    blocked = np.zeros(len(proposals), dtype=bool)
+    i = 0
+    while i < len(proposals):
+        free = np.flatnonzero(~blocked[i:])
+        if not len(free):
+            break
+        i += int(free[0])
+        kept.append(i)
+        if len(kept) == config.max_plane_candidates:
+            break
+        blocked |= redundant[:, i]
+        i += 1
     return proposals[np.asarray(kept, dtype=np.int64)]
 
 

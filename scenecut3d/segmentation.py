@@ -605,25 +605,35 @@ def _group_contours(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, gro
     the normals are within ``_CONCAVITY_TOLERANCE`` degrees, taken ``_CONVEX_REACH`` px (at
     640 × 480) to either side of the contour, beyond the normals smoothed across it.
     """
-    leaf, depth, xyz = hierarchy.leaf_labels, frame.depth, frame.xyz
+    leaf = hierarchy.leaf_labels
     group = group_of_leaf[leaf]
     h, w = group.shape
+    # Pixels as flat indices v * W + u, gathered with np.take (faster than masks and 2-D fancy indexing).
+    flat_leaf, flat_group = leaf.ravel(), group.ravel()
+    normals, xyz = normals.reshape(-1, 3), frame.xyz.reshape(-1, 3)
     reach = max(1, round(_CONVEX_REACH * np.sqrt(h * w / (640 * 480))))
     parts = []
-    for axis, (a, b) in enumerate((((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
-                                   ((slice(None, -1), slice(None)), (slice(1, None), slice(None))))):
-        contour = group[a] != group[b]
-        rows, cols = np.nonzero(contour)
-        za, zb = depth[a][contour], depth[b][contour]
+    for axis in (0, 1):
         if axis == 0:  # a pair (r, c) | (r, c + 1)
-            first, second = (rows, np.maximum(cols - reach + 1, 0)), (rows, np.minimum(cols + reach, w - 1))
+            position = np.flatnonzero(group[:, :-1] != group[:, 1:])
+            rows, cols = np.divmod(position, w - 1)
+            pixel = position + rows
+            neighbour = pixel + 1
+            first, second = rows * w + np.maximum(cols - reach + 1, 0), rows * w + np.minimum(cols + reach, w - 1)
         else:  # (r, c) above (r + 1, c)
-            first, second = (np.maximum(rows - reach + 1, 0), cols), (np.minimum(rows + reach, h - 1), cols)
+            pixel = np.flatnonzero(group[:-1] != group[1:])
+            rows, cols = np.divmod(pixel, w)
+            neighbour = pixel + w
+            first, second = np.maximum(rows - reach + 1, 0) * w + cols, np.minimum(rows + reach, h - 1) * w + cols
+        za, zb = xyz[pixel, 2], xyz[neighbour, 2]  # frame.depth
+        normals_first, normals_second = np.take(normals, first, axis=0), np.take(normals, second, axis=0)
         with np.errstate(invalid="ignore"):  # NaN (no depth, no normal) never meets, is never convex
             meets = np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb)
-            convexity = np.einsum("ij,ij->i", normals[first] - normals[second], xyz[first] - xyz[second])
-            flat = np.einsum("ij,ij->i", normals[first], normals[second]) >= np.cos(np.deg2rad(_CONCAVITY_TOLERANCE))
-        parts.append((np.stack([group[a][contour], group[b][contour]]), np.stack([leaf[a][contour], leaf[b][contour]]),
+            convexity = np.einsum("ij,ij->i", normals_first - normals_second,
+                                  np.take(xyz, first, axis=0) - np.take(xyz, second, axis=0))
+            flat = np.einsum("ij,ij->i", normals_first, normals_second) >= np.cos(np.deg2rad(_CONCAVITY_TOLERANCE))
+        parts.append((np.stack([np.take(flat_group, pixel), np.take(flat_group, neighbour)]),
+                      np.stack([np.take(flat_leaf, pixel), np.take(flat_leaf, neighbour)]),
                       meets, np.isfinite(za) & np.isfinite(zb), (convexity > 0) | flat, np.isfinite(convexity)))
     sides, leaves = (np.concatenate([p[k] for p in parts], axis=1) for k in (0, 1))
     meets, measured, convex, oriented = (np.concatenate([p[k] for p in parts]) for k in (2, 3, 4, 5))
@@ -638,7 +648,13 @@ def _contour_pairs(contours: _Contours, group_id: np.ndarray, n_groups: int):
     apart = sides[0] != sides[1]
     sides = sides[:, apart]
     key = np.minimum(sides[0], sides[1]).astype(np.int64) * n_groups + np.maximum(sides[0], sides[1])
-    pairs, index, length = np.unique(key, return_inverse=True, return_counts=True)
+    if n_groups * n_groups <= 8 * len(key) + 4096:  # np.unique's result by counting: O(pairs + groups²), no sort
+        counts = np.bincount(key, minlength=n_groups * n_groups)
+        pairs = np.flatnonzero(counts)
+        rank = np.cumsum(counts > 0) - 1
+        index, length = rank[key], counts[pairs]
+    else:
+        pairs, index, length = np.unique(key, return_inverse=True, return_counts=True)
     total = lambda values: np.bincount(index, weights=values[apart], minlength=len(pairs))
     meet_share = total(contours.meets) / np.maximum(total(contours.measured), 1)
     convex_share = total(contours.convex) / np.maximum(total(contours.oriented), 1)
@@ -683,8 +699,11 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, contours: _Contours,
     column[plane_groups] = np.arange(len(plane_groups))
     sampled = np.flatnonzero(movable[sampled_group])
     sampled_group = sampled_group[sampled]
-    sampled_normals = normals[::2, ::2].reshape(-1, 3)[sampled]
-    sampled_points = frame.xyz[::2, ::2].reshape(-1, 3)[sampled].astype(np.float64)
+    # The sampled pixels' flat indices in the full image: gathered without copying the sampled grid.
+    rows, cols = np.divmod(sampled, (leaf_labels.shape[1] + 1) // 2)
+    pixel = 2 * rows * leaf_labels.shape[1] + 2 * cols
+    sampled_normals = np.take(normals.reshape(-1, 3), pixel, axis=0)
+    sampled_points = np.take(frame.xyz.reshape(-1, 3), pixel, axis=0).astype(np.float64)
     cos_min = np.cos(np.deg2rad(config.duplicate_plane_angle))
     with np.errstate(invalid="ignore"):  # NaN normals and points are neither aligned nor on a plane
         tolerance = _ON_PLANE_SIGMAS * np.sqrt(config.sigma_d**2 + axial_noise(sampled_points[:, 2]) ** 2)
@@ -801,10 +820,13 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     if unassigned.any() and n_segments:
         labels = labels[tuple(ndi.distance_transform_edt(unassigned, return_distances=False, return_indices=True))]
 
-    flat_labels = labels.ravel()
+    flat_labels = labels.ravel().astype(np.intp)  # bincount's index type, converted once
     pixel_count = np.bincount(flat_labels, minlength=n_segments + 1)
-    channels = frame.color.reshape(-1, 3).T  # each channel read contiguously by bincount
-    color_sum = np.stack([np.bincount(flat_labels, weights=c, minlength=n_segments + 1) for c in channels], axis=1)
+    # Sums of integers, exact in any order: 8 interleaved partial sums per segment, so that bincount's
+    # additions into one bin (neighbouring pixels share a label) do not wait for each other.
+    lanes = flat_labels * 8 + (np.arange(len(flat_labels)) & 7)
+    color_sum = np.stack([np.bincount(lanes, weights=c, minlength=8 * (n_segments + 1)).reshape(-1, 8).sum(axis=1)
+                          for c in frame.color.reshape(-1, 3).T], axis=1)
     mean_color = np.rint(color_sum / np.maximum(pixel_count, 1)[:, None]).astype(np.uint8)
     valid_index = np.flatnonzero(frame.valid.ravel())
     valid_labels = flat_labels[valid_index]

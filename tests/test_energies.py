@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import cv2
 import higra as hg
 import numpy as np
 import pytest
@@ -343,3 +344,19 @@ def test_pcl_planes_keep_at_full_resolution_only_the_pixels_near_them():
     fitted = int(np.argmax(pool.own.count))
     assert pool.own.count[fitted] == ((full_labels == table) & ~boxes).sum()
     np.testing.assert_allclose(pool.own.sum_x[fitted, 2] / pool.own.count[fitted], 1.2, atol=1e-4)
+
+
+def test_hsv_cone_is_opencvs_per_pixel_hsv_bit_for_bit():
+    # Every 7th of the 2**24 colours, as a non-contiguous image: the cone of OpenCV's scalar HSV
+    # (an (N, 1, 3) image), hue in radians by np.deg2rad, whatever the layout of the input.
+    codes = np.arange(0, 2**24, 7, dtype=np.uint32)
+    rgb = np.stack([codes >> 16, (codes >> 8) & 255, codes & 255], axis=-1).astype(np.uint8)
+    image = np.asfortranarray(rgb[: 1000 * 2396].reshape(1000, 2396, 3))
+    hsv = cv2.cvtColor(rgb.reshape(-1, 1, 3).astype(np.float32) * np.float32(1 / 255), cv2.COLOR_RGB2HSV)[:, 0]
+    hue = np.deg2rad(hsv[:, 0])
+    expected = np.stack([hsv[:, 1] * np.cos(hue), hsv[:, 1] * np.sin(hue), hsv[:, 2]], axis=-1)
+    assert hsv_cone(rgb).tobytes() == expected.tobytes()
+    assert hsv_cone(image).tobytes() == expected[: image.shape[0] * image.shape[1]].tobytes()
+    before = image.copy()
+    hsv_cone(image)
+    assert (image == before).all()  # the input is not written

@@ -365,3 +365,64 @@ def test_reprs_are_one_short_line(small_segmentation):
     plane = repr(seg.planes[0])
     assert plane.startswith(f"Segment(id=1, plane, {seg.planes[0].pixel_count} pixels") and "m²" in plane
     assert all("\n" not in repr(s) and len(repr(s)) < 100 for s in seg.segments)
+
+
+def _contours_by_masks(frame, normals, hierarchy, group_of_leaf, reach):
+    """The contour pixel pairs of ``_group_contours`` computed the direct way: boolean masks and
+    2-D fancy indexing over the image, both axes."""
+    from scenecut3d.segmentation import _CONCAVITY_TOLERANCE, _CONTINUOUS_STEP
+
+    leaf, depth, xyz = hierarchy.leaf_labels, frame.depth, frame.xyz
+    group = group_of_leaf[leaf]
+    h, w = group.shape
+    parts = []
+    for axis, (a, b) in enumerate((((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                                   ((slice(None, -1), slice(None)), (slice(1, None), slice(None))))):
+        contour = group[a] != group[b]
+        rows, cols = np.nonzero(contour)
+        za, zb = depth[a][contour], depth[b][contour]
+        if axis == 0:
+            first, second = (rows, np.maximum(cols - reach + 1, 0)), (rows, np.minimum(cols + reach, w - 1))
+        else:
+            first, second = (np.maximum(rows - reach + 1, 0), cols), (np.minimum(rows + reach, h - 1), cols)
+        with np.errstate(invalid="ignore"):
+            meets = np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb)
+            convexity = np.einsum("ij,ij->i", normals[first] - normals[second], xyz[first] - xyz[second])
+            flat = np.einsum("ij,ij->i", normals[first], normals[second]) >= np.cos(np.deg2rad(_CONCAVITY_TOLERANCE))
+        parts.append((np.stack([group[a][contour], group[b][contour]]), np.stack([leaf[a][contour], leaf[b][contour]]),
+                      meets, np.isfinite(za) & np.isfinite(zb), (convexity > 0) | flat, np.isfinite(convexity)))
+    return [np.concatenate([p[k] for p in parts], axis=-1) for k in range(6)]
+
+
+@pytest.mark.parametrize("which", ["small", "holey"])
+def test_group_contours_and_pairs_equal_the_direct_computation(small_segmentation, holey_segmentation, which):
+    from scenecut3d.segmentation import _CONVEX_REACH, _contour_pairs, _group_contours
+
+    seg = small_segmentation if which == "small" else holey_segmentation
+    hierarchy, cut = seg.hierarchy, seg.cut
+    node_group = np.full(hierarchy.n_nodes, -1, dtype=np.int64)
+    node_group[cut.nodes] = np.arange(len(cut.nodes))
+    group_of_leaf = node_group[cut.leaf_node]
+    contours = _group_contours(seg.frame, seg.normals, hierarchy, group_of_leaf)
+    reach = max(1, round(_CONVEX_REACH * np.sqrt(seg.labels.size / (640 * 480))))
+    sides, leaves, meets, measured, convex, oriented = _contours_by_masks(seg.frame, seg.normals, hierarchy, group_of_leaf, reach)
+    assert sides.shape[1] > 100
+    for got, expected in ((contours.sides, sides), (contours.meets, meets), (contours.measured, measured),
+                          (contours.convex, convex), (contours.oriented, oriented)):
+        assert got.dtype == expected.dtype and got.tobytes() == expected.tobytes()
+    level = hierarchy.altitudes[hierarchy.tree.lowest_common_ancestor(leaves[0], leaves[1])]
+    assert contours.level.tobytes() == level.tobytes()
+    # the pairs found by counting equal np.unique's, for several groupings; 10**4 groups: the sorting path
+    n = len(cut.nodes)
+    for mapping, n_groups in ((np.arange(n), n), (np.arange(n) // 2, n), (np.zeros(n, dtype=np.int64), n),
+                              (np.arange(n) * 7, 10**4)):
+        first, second, length, meet_share, convex_share, mean_level = _contour_pairs(contours, mapping, n_groups)
+        mapped = mapping[sides]
+        apart = mapped[0] != mapped[1]
+        key = np.minimum(*mapped[:, apart]) * n_groups + np.maximum(*mapped[:, apart])
+        pairs, index, counts = np.unique(key, return_inverse=True, return_counts=True)
+        assert (first * n_groups + second).tolist() == pairs.tolist() and length.tolist() == counts.tolist()
+        total = lambda values: np.bincount(index, weights=values[apart], minlength=len(pairs))
+        assert meet_share.tobytes() == (total(meets) / np.maximum(total(measured), 1)).tobytes()
+        assert convex_share.tobytes() == (total(convex) / np.maximum(total(oriented), 1)).tobytes()
+        assert mean_level.tobytes() == (total(level) / np.maximum(counts, 1)).tobytes()
