@@ -734,8 +734,8 @@ def _convex_unions(contours: _Contours, target: np.ndarray, is_plane: np.ndarray
 
     Two object segments join when most of their contour is depth continuous
     (``_CONTINUOUS_SHARE``), convex (half of its oriented pixel pairs, :func:`_group_contours`)
-    and below UCM level 0.5, where the boundary model calls a pixel more likely a boundary than
-    not: the faces of a box, a mug and its handle, a shirt and trousers. Two things side by side
+    and its mean UCM level is below 0.5 (above it, the boundary model calls the contour more likely
+    a boundary than not): the faces of a box, a mug and its handle, a shirt and trousers. Two things side by side
     meet in a concave crease or a depth step, or across a strong contour. The part with the most
     ``points`` names the union.
     """
