@@ -49,10 +49,7 @@ def mean_pb_hierarchy_of_maps(graph, strength, orientation):
     >>> tree.num_leaves(), altitudes.tolist() == reference[1].tolist()
     (2, True)
     """
-    return _tree(graph, _native.mean_pb_hierarchy_of_maps(strength, orientation))
-
-
-def _tree(graph, result: dict):
+    result = _native.mean_pb_hierarchy_of_maps(strength, orientation)
     tree = hg.Tree(result["parents"])
     hg.CptHierarchy.link(tree, _linked_rag(graph, result))
     return tree, result["altitudes"]

@@ -804,7 +804,7 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
                                   np.concatenate([group_normals, group_offsets[:, None]], axis=1), is_plane, config)
     target = _convex_unions(contours, target, is_plane, group_moments.count)
     group_of_node = target[group_of_node]
-    group_pixels = np.bincount(group_of_node, weights=scores.pixels[nodes], minlength=n_groups)
+    group_pixels = np.bincount(target, weights=own_pixels, minlength=n_groups)  # after the joins
     order = np.lexsort((-group_pixels, ~is_plane))
     order = order[(target[order] == order) & (group_moments.count[order] > 0)]
     n_segments = len(order)
