@@ -32,7 +32,8 @@ pybind11_add_module(_native
     native/organized_segmentation.cpp
     native/lccp.cpp
     native/pcd_io.cpp
-    native/owt.cpp)
+    native/owt.cpp
+    native/tsdf.cpp)
 target_include_directories(_native PRIVATE ${PCL_INCLUDE_DIRS} native)
 # higra's C++ headers (and the xtensor it bundles), shipped in its wheel: owt.cpp calls its
 # mean_pb_hierarchy with the GIL released.

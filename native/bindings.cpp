@@ -507,6 +507,83 @@ py::dict mean_pb_hierarchy_of_maps(const py::object& strength_obj, const py::obj
   return result;
 }
 
+// `obj` as an array of dtype T that the caller writes into: C-contiguous and writable (never a copy, whose
+// writes would be lost), with the given shape (-1: any extent).
+template <typename T>
+py::array_t<T, py::array::c_style> require_buffer(const py::object& obj, const char* name,
+                                                 const std::vector<py::ssize_t>& shape, const char* shape_text) {
+  const std::string dtype_name = py::str(py::dtype::of<T>()).cast<std::string>();
+  if (!py::isinstance<py::array>(obj))
+    throw py::type_error(std::string(name) + " must be a numpy " + dtype_name + " array of shape " + shape_text +
+                         ", got " + std::string(py::str(py::type::of(obj).attr("__name__"))));
+  py::array a = py::reinterpret_borrow<py::array>(obj);
+  if (!a.dtype().equal(py::dtype::of<T>()))
+    throw py::type_error(std::string(name) + " must have dtype " + dtype_name + ", got " + std::string(py::str(a.dtype())));
+  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
+  for (std::size_t i = 0; ok && i < shape.size(); ++i) ok = shape[i] < 0 || a.shape(i) == shape[i];
+  if (!ok) throw py::value_error(std::string(name) + " must have shape " + shape_text + ", got " + shape_str(a));
+  if (!(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error(std::string(name) + " must be a writable C-contiguous array (it is written in place)");
+  return py::reinterpret_borrow<py::array_t<T, py::array::c_style>>(a);
+}
+
+void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, const py::object& color_obj,
+                    const py::object& keys_obj, const py::object& index_obj, const py::object& depth_obj,
+                    const py::object& rgb_obj, const py::object& intrinsic_obj, const py::object& world_to_camera_obj,
+                    double voxel_size, double sdf_trunc, double depth_max, int threads) {
+  auto tsdf = require_buffer<float>(tsdf_obj, "tsdf", {-1, -1, -1, -1, 1}, "(capacity, r, r, r, 1)");
+  const py::ssize_t capacity = tsdf.shape(0), r = tsdf.shape(1);
+  if (r < 1 || r > 64 || tsdf.shape(2) != r || tsdf.shape(3) != r)
+    throw py::value_error("tsdf must have shape (capacity, r, r, r, 1) with 1 <= r <= 64, got " + shape_str(tsdf));
+  const std::string block_shape = "(" + std::to_string(capacity) + ", " + std::to_string(r) + ", " +
+                                  std::to_string(r) + ", " + std::to_string(r) + ", ";
+  auto weight = require_buffer<float>(weight_obj, "weight", {capacity, r, r, r, 1}, (block_shape + "1) as tsdf").c_str());
+  const bool with_color = !color_obj.is_none(), with_rgb = !rgb_obj.is_none();
+  py::array_t<float, py::array::c_style> color;
+  if (with_color)
+    color = require_buffer<float>(color_obj, "color", {capacity, r, r, r, 3}, (block_shape + "3) as tsdf").c_str());
+  auto keys = require<std::int32_t>(keys_obj, "keys", {-1, 3}, "(n, 3)");
+  auto index = require<std::int64_t>(index_obj, "index", {keys.shape(0)}, "(n,) as keys");
+  auto depth = require<float>(depth_obj, "depth", {-1, -1}, "(H, W)");
+  const ImageSize size = image_size(depth, "depth", 1);
+  py::array_t<std::uint8_t, py::array::c_style> rgb;
+  if (with_rgb) {
+    rgb = require<std::uint8_t>(rgb_obj, "rgb", {-1, -1, 3}, "(H, W, 3)");
+    same_size(rgb, "rgb", size, "depth", "(H, W, 3)");
+  }
+  auto intrinsic = require<double>(intrinsic_obj, "intrinsic", {3, 3}, "(3, 3)");
+  auto world_to_camera = require<double>(world_to_camera_obj, "world_to_camera", {4, 4}, "(4, 4)");
+  scenecut::TsdfVolume volume{tsdf.mutable_data(), weight.mutable_data(), with_color ? color.mutable_data() : nullptr,
+                              static_cast<std::int64_t>(capacity), static_cast<int>(r),
+                              static_cast<float>(positive(voxel_size, "voxel_size"))};
+  scenecut::DepthFrame frame{depth.data(), with_rgb ? rgb.data() : nullptr, size.height, size.width, {}, {},
+                             static_cast<float>(positive(sdf_trunc, "sdf_trunc")),
+                             static_cast<float>(positive(depth_max, "depth_max"))};
+  const double* k = intrinsic.data();
+  const double intrinsic_values[4] = {k[0], k[4], k[2], k[5]};
+  for (int i = 0; i < 4; ++i) frame.intrinsic[i] = finite(intrinsic_values[i], "intrinsic");
+  for (int i = 0; i < 12; ++i) frame.world_to_camera[i] = finite(world_to_camera.data()[i], "world_to_camera");
+  if (threads < 1) throw py::value_error("threads must be >= 1, got " + std::to_string(threads));
+  const std::int64_t n = keys.shape(0);
+  const std::int32_t* pkeys = keys.data();
+  const std::int64_t* pindex = index.data();
+  py::gil_scoped_release release;
+  std::vector<bool> seen(static_cast<std::size_t>(capacity), false);  // threads write their blocks unsynchronised
+  for (std::int64_t b = 0; b < n; ++b) {
+    if (pindex[b] < 0 || pindex[b] >= capacity)
+      throw std::invalid_argument("index[" + std::to_string(b) + "] = " + std::to_string(pindex[b]) +
+                                  " is outside the grid's buffer [0, " + std::to_string(capacity) + ")");
+    if (seen[pindex[b]])
+      throw std::invalid_argument("index[" + std::to_string(b) + "] = " + std::to_string(pindex[b]) +
+                                  " appears twice: each block is integrated once");
+    seen[pindex[b]] = true;
+    for (int a = 0; a < 3; ++a)
+      if (pkeys[3 * b + a] < -(1 << 24) || pkeys[3 * b + a] > (1 << 24))
+        throw std::invalid_argument("keys[" + std::to_string(b) + "] is beyond 2**24 blocks from the origin");
+  }
+  scenecut::integrate_tsdf(volume, pkeys, pindex, n, frame, threads);
+}
+
 } // namespace
 
 PYBIND11_MODULE(_native, m) {
@@ -573,6 +650,13 @@ PYBIND11_MODULE(_native, m) {
         "Write an organized pcl::PointXYZRGBL cloud with PCL's PCDWriter (binary_compressed, or binary): xyz float32\n"
         "(H, W, 3), non-finite points written as NaN; rgb uint8 (H, W, 3); labels uint32 (H, W); origin (x, y, z) and\n"
         "orientation (unit quaternion w, x, y, z): the VIEWPOINT, the sensor's pose in the cloud's frame. OSError on failure.");
+  m.def("integrate_tsdf", &integrate_tsdf, py::arg("tsdf"), py::arg("weight"), py::arg("color"), py::arg("keys"),
+        py::arg("index"), py::arg("depth"), py::arg("rgb"), py::arg("intrinsic"), py::arg("world_to_camera"),
+        py::arg("voxel_size"), py::arg("sdf_trunc"), py::arg("depth_max"), py::arg("threads") = 1,
+        "Integrate a depth (H×W float32 metres, 0 none) and colour (H×W×3 uint8, or None) frame into the blocks\n"
+        "keys (n×3 int32) at buffer indices index (n int64, distinct) of an Open3D VoxelBlockGrid, in place: its\n"
+        "tsdf, weight and color (or None) attributes as numpy views (capacity, r, r, r, channels) float32. The\n"
+        "arithmetic of VoxelBlockGrid.integrate (depth scale 1); world_to_camera is the 4×4 extrinsic.");
   m.def("mean_pb_hierarchy_of_maps", &mean_pb_hierarchy_of_maps, py::arg("strength"), py::arg("orientation"),
         "higra's mean_pb_hierarchy (C++, from higra's headers) of float32 (H, W) boundary maps on their 4-adjacency\n"
         "graph, with the GIL released: edge weights higra.weight_graph(graph, strength, mean), orientations\n"

@@ -169,4 +169,30 @@ WriteError write_xyzrgbl_pcd(const std::string& path, const float* xyz, const st
                              int height, int width, bool compressed, const float origin[3],
                              const float orientation[4]);
 
+// ---- 7. TSDF integration (tsdf.cpp) -------------------------------------------------------------
+// The buffers of an Open3D VoxelBlockGrid: per block (capacity of them) r³ voxels in x-fastest order,
+// tsdf and weight one float each, color three (0-255) or null.
+struct TsdfVolume {
+  float* tsdf;
+  float* weight;
+  float* color;
+  std::int64_t capacity;
+  int resolution;
+  float voxel_size;
+};
+
+struct DepthFrame {
+  const float* depth;          // H×W metres, 0 (or NaN) where there is none
+  const std::uint8_t* color;   // H×W×3, or null
+  int height, width;
+  double intrinsic[4];         // fx, fy, cx, cy
+  double world_to_camera[12];  // rows of [R | t]
+  float sdf_trunc, depth_max;  // metres
+};
+
+// Integrates the frame into the n_blocks blocks with coordinates keys (n×3) at buffer indices index
+// (distinct, in [0, capacity)) as Open3D's VoxelBlockGrid.integrate does, on up to `threads` threads.
+void integrate_tsdf(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index,
+                    std::int64_t n_blocks, const DepthFrame& frame, int threads);
+
 } // namespace scenecut

@@ -207,6 +207,48 @@ def test_frame_blocks_hold_the_surface_in_fewer_voxels_than_open3d(seq, monkeypa
     np.testing.assert_array_equal(voxels.frame_blocks(depth, k, pose), blocks)
 
 
+@pytest.mark.parametrize("color", [True, False])
+def test_tsdf_integration_is_open3ds(seq, color):
+    """The native integration makes the grid Open3D's ``VoxelBlockGrid.integrate`` makes from the same blocks."""
+    import open3d as o3d
+    import open3d.core as o3c
+
+    from scenecut3d.fusion._voxels import VoxelMap
+
+    ours = VoxelMap(CONFIG.voxel_size, CONFIG.sdf_trunc, CONFIG.depth_max, block_count=8, color=color)  # grows
+    names = ("tsdf", "weight", "color")[:3 if color else 2]
+    theirs = o3d.t.geometry.VoxelBlockGrid(names, (o3c.float32,) * len(names), (1, 1, 3)[:len(names)],
+                                           CONFIG.voxel_size, ours.res, 100_000, o3c.Device("CPU:0"))
+    for scene, pose in zip(seq.scenes, seq.poses):
+        frame = scene.frame()
+        depth, k = np.nan_to_num(frame.depth, nan=0.0).astype(np.float32), frame.intrinsics.matrix
+        # Open3D takes a voxel's colour from a pixel unprojected and projected again, which in the first row
+        # or column may land just outside the image and leave the colour out; no depth there, no such voxel
+        depth[[0, -1]], depth[:, [0, -1]] = 0, 0
+        blocks = ours.frame_blocks(depth, k, pose)
+        ours.integrate(blocks, depth, frame.color, k, pose)
+        images = [o3d.t.geometry.Image(o3c.Tensor(depth[:, :, None]))]
+        if color:
+            images.append(o3d.t.geometry.Image(o3c.Tensor(frame.color.astype(np.float32) / 255.0)))
+        theirs.integrate(o3c.Tensor(blocks), *images, o3c.Tensor(k, o3c.float64), o3c.Tensor(np.linalg.inv(pose)),
+                         1.0, CONFIG.depth_max, CONFIG.sdf_trunc / CONFIG.voxel_size)
+    assert ours.hashmap.capacity() > 8
+    assert_block_list_is_the_hash_maps(ours)
+    assert theirs.hashmap().size() == ours.block_count()
+    index, found = theirs.hashmap().find(o3c.Tensor(ours._keys))
+    assert found.numpy().all()
+    mine, reference = ours._hash_find(ours._keys), index.numpy()
+    weight = ours.grid.attribute("weight").numpy()[mine]
+    assert (weight > 0).sum() > 10_000 and weight.max() == len(seq.scenes)
+    np.testing.assert_array_equal(weight, theirs.attribute("weight").numpy()[reference])
+    # Open3D's truncation distance is voxel_size × multiplier in float32, one rounding more than ours
+    np.testing.assert_allclose(ours.grid.attribute("tsdf").numpy()[mine], theirs.attribute("tsdf").numpy()[reference],
+                               rtol=0, atol=1e-6)
+    if color:
+        np.testing.assert_array_equal(ours.grid.attribute("color").numpy()[mine],
+                                      theirs.attribute("color").numpy()[reference])
+
+
 def test_without_colour_the_map_is_the_same_but_grey(seq):
     coloured, grey = fuse_oracle(seq), fuse_oracle(seq, config=CONFIG.replace(color=False))
     for k in range(len(seq.scenes)):

@@ -71,6 +71,16 @@ def pcd_round_trip(xyz, rgb, labels, read: bool):
     return _native.read_pcd(path)["data"] if read else np.fromfile(path, dtype=np.uint8)
 
 
+def tsdf_of(xyz, rgb):
+    """The frame (camera at the origin) integrated into fresh 4³ blocks of 2 cm voxels around its points."""
+    keys = np.unique(np.floor(xyz[np.isfinite(xyz[..., 2])] / 0.08).astype(np.int32), axis=0)
+    buffers = [np.zeros((len(keys), 4, 4, 4, c), np.float32) for c in (1, 1, 3)]
+    intrinsic = np.array([[F, 0, CX], [0, F, CY], [0, 0, 1]])
+    _native.integrate_tsdf(*buffers, keys, np.arange(len(keys), dtype=np.int64), np.nan_to_num(xyz[..., 2], nan=0.0),
+                           rgb, intrinsic, np.eye(4), 0.02, 0.06, 10.0, 2)
+    return tuple(buffers)
+
+
 CALLS = {
     "integral_normals": lambda xyz, rgb, labels, normals: _native.integral_normals(xyz, 0.02, 10.0, "covariance"),
     "region_moments": lambda xyz, rgb, labels, normals: _native.region_moments(
@@ -86,6 +96,7 @@ CALLS = {
         np.array(_native._euclidean_comparator_set_keeps_labels()),),
     "write_pcd_xyzrgbl": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=False),
     "read_pcd": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=True),
+    "integrate_tsdf": lambda xyz, rgb, labels, normals: tsdf_of(xyz, rgb),
     "mean_pb_hierarchy_of_maps": lambda xyz, rgb, labels, normals: _native.mean_pb_hierarchy_of_maps(
         (rgb[..., 0] / 255.0).astype(np.float32), (rgb[..., 1] * (np.pi / 255)).astype(np.float32)),
 }

@@ -285,6 +285,22 @@ RGB = np.zeros((6, 7, 3), np.uint8)
 LABELS = np.zeros((6, 7), np.int32)
 BIG = np.broadcast_to(np.float32(1), HUGE_SHAPE + (3,))  # never copied
 
+
+def tsdf_call(n=2, capacity=2, keys=None, index=None, **change):
+    """integrate_tsdf on buffers of ``capacity`` 4³ blocks, with any argument replaced."""
+    args = dict(tsdf=np.zeros((capacity, 4, 4, 4, 1), np.float32), weight=np.zeros((capacity, 4, 4, 4, 1), np.float32),
+                color=np.zeros((capacity, 4, 4, 4, 3), np.float32),
+                keys=np.zeros((n, 3), np.int32) + np.arange(n, dtype=np.int32)[:, None] if keys is None else keys,
+                index=np.arange(n, dtype=np.int64) if index is None else index, depth=XYZ[..., 2].copy(), rgb=RGB,
+                intrinsic=np.array([[5.0, 0, 3], [0, 5, 2.5], [0, 0, 1]]), world_to_camera=np.eye(4),
+                voxel_size=0.1, sdf_trunc=0.3, depth_max=5.0, threads=2)
+    args.update(change)
+    return lambda: _native.integrate_tsdf(**args)
+
+
+READ_ONLY = np.zeros((2, 4, 4, 4, 1), np.float32)
+READ_ONLY.flags.writeable = False
+
 NATIVE_REFUSED = [
     # integral_normals
     ("normals: zero rows", lambda: _native.integral_normals(np.zeros((0, 7, 3), np.float32)), "at least 1x1"),
@@ -335,6 +351,20 @@ NATIVE_REFUSED = [
     ("lccp: too many voxels", lambda: _native.lccp_segmentation(np.where(np.arange(7)[None, :, None] > 3, XYZ * 1e30, XYZ)
                                                                 .astype(np.float32), RGB, use_single_camera_transform=False),
      "more than 2\\*\\*23 voxels"),
+    # integrate_tsdf
+    ("tsdf: a block twice", tsdf_call(index=np.array([1, 1])), r"index\[1\] = 1 appears twice"),
+    ("tsdf: index beyond the buffer", tsdf_call(index=np.array([0, 2])), r"outside the grid's buffer \[0, 2\)"),
+    ("tsdf: negative index", tsdf_call(index=np.array([-1, 0])), "outside the grid's buffer"),
+    ("tsdf: index and keys differ", tsdf_call(index=np.arange(3, dtype=np.int64)), r"index must have shape \(n,\) as keys"),
+    ("tsdf: key far out", tsdf_call(keys=np.array([[0, 0, 0], [2**25, 0, 0]], np.int32)), "beyond 2\\*\\*24 blocks"),
+    ("tsdf: weight of other blocks", tsdf_call(weight=np.zeros((2, 8, 8, 8, 1), np.float32)), "weight must have shape"),
+    ("tsdf: colour of one channel", tsdf_call(color=np.zeros((2, 4, 4, 4, 1), np.float32)), "color must have shape"),
+    ("tsdf: read-only buffer", tsdf_call(tsdf=READ_ONLY), "writable C-contiguous"),
+    ("tsdf: strided buffer", tsdf_call(weight=np.zeros((2, 4, 4, 4, 2), np.float32)[..., :1]), "writable C-contiguous"),
+    ("tsdf: rgb of another size", tsdf_call(rgb=RGB[:3]), "rgb must have shape"),
+    ("tsdf: NaN pose", tsdf_call(world_to_camera=np.full((4, 4), np.nan)), "world_to_camera must be finite"),
+    ("tsdf: zero voxel", tsdf_call(voxel_size=0.0), "voxel_size must be positive"),
+    ("tsdf: no thread", tsdf_call(threads=0), "threads must be >= 1"),
     # a raw point far out aborted PCL's octree even under the camera transform, where it voxelises x/z, y/z, log z
     ("lccp: one far point", lambda: _native.lccp_segmentation(np.where(np.arange(7)[None, :, None] == 3, np.float32(3.4e38), XYZ)
                                                               .astype(np.float32), RGB), "more than 2\\*\\*23 voxels"),
@@ -358,6 +388,9 @@ def test_native_refuses_bad_sizes_and_ranges(call, match):
         lambda: _native.organized_planes(XYZ, XYZ.astype(np.float16)),
         lambda: _native.lccp_segmentation(XYZ, None),
         lambda: _native.organized_edges(XYZ, RGB, XYZ, max_search_neighbors=2**40),  # beyond C int
+        tsdf_call(tsdf=np.zeros((2, 4, 4, 4, 1))),  # float64 buffer
+        tsdf_call(keys=np.zeros((2, 3), np.int64)),
+        tsdf_call(rgb=RGB.astype(np.float32)),
     ],
 )
 def test_native_refuses_wrong_types(call):

@@ -66,7 +66,7 @@ class FusionConfig:
         instead: 2.3–2.6 M voxels per frame at 4³, the same 3-D covering).
     color : bool
         Integrate the frames' colour (default True). Without it the map holds 16 instead of 28 bytes per voxel,
-        Open3D's TSDF integration takes about a fifth less time (75 → 58 ms of CPU per 640×480 frame at 1 cm)
+        the TSDF integration takes about a fifth less time (60 → 49 ms of CPU per 640×480 frame at 1 cm)
         and the mesh, the GLB and ``render(by="color")`` are grey; the mesh's surface, the instances and the
         frames' labels are the same.
     block_count : int or None

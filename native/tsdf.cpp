@@ -1,0 +1,83 @@
+// TSDF integration of one frame into the blocks of an Open3D VoxelBlockGrid, in the grid's own buffers.
+//
+// The arithmetic is Open3D's (IntegrateCPU in t/geometry/kernel/VoxelBlockGridImpl.h, 0.17-0.20): the
+// voxel (x, y, z) of block (X, Y, Z) is at (X·r + x, Y·r + y, Z·r + z)·voxel_size; it is moved into the
+// camera and projected in float32, reads the depth of the pixel its projection falls in (truncated, not
+// rounded), and, where the depth is valid and the voxel no more than sdf_trunc behind it, takes the
+// running mean of the truncated distance min(d - z, sdf_trunc) / sdf_trunc and of the colour, weight +1.
+// One difference: Open3D finds the colour pixel by unprojecting the depth pixel and projecting it again,
+// which in the first row or column can land just outside the image and leave the colour out; here the
+// colour is the depth pixel's.
+// Open3D's CPU kernel spends ~40 ns per voxel on its generic indexers and one parallel task per voxel;
+// this one walks the blocks' voxels in buffer order, a contiguous range of blocks per thread.
+#include "scenecut_native.hpp"
+
+#include <algorithm>
+#include <thread>
+#include <vector>
+
+namespace scenecut {
+
+namespace {
+
+void integrate_range(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index, std::int64_t begin,
+                     std::int64_t end, const DepthFrame& frame) {
+  const int r = volume.resolution;
+  const std::int64_t r3 = static_cast<std::int64_t>(r) * r * r;
+  float e[3][4];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 4; ++j) e[i][j] = static_cast<float>(frame.world_to_camera[i * 4 + j]);
+  const float fx = static_cast<float>(frame.intrinsic[0]), fy = static_cast<float>(frame.intrinsic[1]);
+  const float cx = static_cast<float>(frame.intrinsic[2]), cy = static_cast<float>(frame.intrinsic[3]);
+  const float max_u = static_cast<float>(frame.width) - 1.0f, max_v = static_cast<float>(frame.height) - 1.0f;
+  const float scale = volume.voxel_size, trunc = frame.sdf_trunc;
+  for (std::int64_t b = begin; b < end; ++b) {
+    const std::int64_t base = index[b] * r3;
+    const int x0 = keys[3 * b] * r, y0 = keys[3 * b + 1] * r, z0 = keys[3 * b + 2] * r;
+    for (int zv = 0; zv < r; ++zv) {
+      for (int yv = 0; yv < r; ++yv) {
+        for (int xv = 0; xv < r; ++xv) {
+          const float x = static_cast<float>(x0 + xv) * scale, y = static_cast<float>(y0 + yv) * scale,
+                      z = static_cast<float>(z0 + zv) * scale;
+          const float zc = x * e[2][0] + y * e[2][1] + z * e[2][2] + e[2][3];
+          if (!(zc > 0)) continue;
+          const float xc = x * e[0][0] + y * e[0][1] + z * e[0][2] + e[0][3];
+          const float yc = x * e[1][0] + y * e[1][1] + z * e[1][2] + e[1][3];
+          const float inv_z = 1.0f / zc;
+          const float u = fx * xc * inv_z + cx, v = fy * yc * inv_z + cy;
+          if (!(u >= 0 && v >= 0 && u <= max_u && v <= max_v)) continue;
+          const std::int64_t pixel = static_cast<std::int64_t>(static_cast<int>(v)) * frame.width + static_cast<int>(u);
+          const float depth = frame.depth[pixel];
+          const float sdf = depth - zc;
+          if (!(depth > 0) || depth > frame.depth_max || sdf < -trunc) continue;
+          const float tsdf = (sdf < trunc ? sdf : trunc) / trunc;
+          const std::int64_t voxel = base + (zv * r + yv) * r + xv;
+          const float weight = volume.weight[voxel];
+          const float inv_sum = 1.0f / (weight + 1);
+          volume.tsdf[voxel] = (weight * volume.tsdf[voxel] + tsdf) * inv_sum;
+          if (volume.color && frame.color) {
+            float* color = volume.color + 3 * voxel;
+            const std::uint8_t* rgb = frame.color + 3 * pixel;
+            for (int c = 0; c < 3; ++c) color[c] = (weight * color[c] + static_cast<float>(rgb[c])) * inv_sum;
+          }
+          volume.weight[voxel] = weight + 1;
+        }
+      }
+    }
+  }
+}
+
+} // namespace
+
+void integrate_tsdf(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index,
+                    std::int64_t n_blocks, const DepthFrame& frame, int threads) {
+  const std::int64_t parts = std::max<std::int64_t>(1, std::min<std::int64_t>(threads, n_blocks / 256));
+  std::vector<std::thread> workers;
+  for (std::int64_t p = 1; p < parts; ++p)
+    workers.emplace_back(integrate_range, std::cref(volume), keys, index, n_blocks * p / parts,
+                         n_blocks * (p + 1) / parts, std::cref(frame));
+  integrate_range(volume, keys, index, 0, n_blocks / parts, frame);
+  for (auto& worker : workers) worker.join();
+}
+
+} // namespace scenecut
