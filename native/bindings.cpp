@@ -13,6 +13,7 @@
 #include <climits>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <sstream>
 #include <stdexcept>
@@ -584,6 +585,52 @@ void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, co
   scenecut::integrate_tsdf(volume, pkeys, pindex, n, frame, threads);
 }
 
+py::tuple ray_labels(const py::object& label_obj, const py::object& votes_obj, const py::object& table_obj,
+                     const py::object& lo_obj, const py::object& dims_obj, const py::object& points_obj,
+                     const py::object& rays_obj, int reach, double voxel_size) {
+  auto label = require<std::int32_t>(label_obj, "label", {-1, -1, -1, -1, 1}, "(capacity, r, r, r, 1)");
+  const py::ssize_t capacity = label.shape(0), r = label.shape(1);
+  if (r < 1 || r > 64 || label.shape(2) != r || label.shape(3) != r)
+    throw py::value_error("label must have shape (capacity, r, r, r, 1) with 1 <= r <= 64, got " + shape_str(label));
+  const std::string same = "(" + std::to_string(capacity) + ", " + std::to_string(r) + ", " + std::to_string(r) +
+                           ", " + std::to_string(r) + ", 1) as label";
+  auto votes = require<std::int32_t>(votes_obj, "votes", {capacity, r, r, r, 1}, same.c_str());
+  auto lo = require<std::int64_t>(lo_obj, "lo", {3}, "(3,)");
+  auto dims = require<std::int64_t>(dims_obj, "dims", {3}, "(3,)");
+  std::int64_t cells = 1;
+  for (int a = 0; a < 3; ++a) {
+    if (dims.data()[a] < 1 || dims.data()[a] > (std::int64_t(1) << 30))
+      throw py::value_error("dims must be in [1, 2**30], got " + std::to_string(dims.data()[a]));
+    if (std::llabs(lo.data()[a]) > (std::int64_t(1) << 40))
+      throw py::value_error("lo must be within 2**40 blocks of the origin, got " + std::to_string(lo.data()[a]));
+    cells *= dims.data()[a];
+    if (cells > (std::int64_t(1) << 31)) throw py::value_error("the table's box holds more than 2**31 blocks");
+  }
+  auto table = require<std::int32_t>(table_obj, "table", {cells}, "(dims[0] * dims[1] * dims[2],)");
+  auto points = require<double>(points_obj, "points", {-1, 3}, "(n, 3)");
+  auto rays = require<double>(rays_obj, "rays", {points.shape(0), 3}, "(n, 3) as points");
+  if (reach < 0 || reach > 1024) throw py::value_error("reach must be in [0, 1024], got " + std::to_string(reach));
+  const double voxel = positive(voxel_size, "voxel_size");
+  for (py::ssize_t i = 0; i < points.size(); ++i)
+    if (!std::isfinite(points.data()[i]) || std::abs(points.data()[i]) > 1e9 * voxel)
+      throw py::value_error("points must be finite and within 1e9 voxels of the origin");
+  const py::ssize_t n = points.shape(0);
+  py::array_t<std::int64_t> flat(n);
+  py::array_t<std::int32_t> labels(n);
+  scenecut::VoxelLabels voxels{label.data(), votes.data(), static_cast<std::int64_t>(capacity), static_cast<int>(r), voxel};
+  scenecut::BlockTable box{table.data(), {lo.data()[0], lo.data()[1], lo.data()[2]},
+                           {dims.data()[0], dims.data()[1], dims.data()[2]}};
+  std::int64_t* pflat = flat.mutable_data();
+  std::int32_t* plabels = labels.mutable_data();
+  const double* ppoints = points.data();
+  const double* prays = rays.data();
+  {
+    py::gil_scoped_release release;
+    scenecut::ray_labels(voxels, box, ppoints, prays, n, reach, pflat, plabels);
+  }
+  return py::make_tuple(flat, labels);
+}
+
 } // namespace
 
 PYBIND11_MODULE(_native, m) {
@@ -657,6 +704,12 @@ PYBIND11_MODULE(_native, m) {
         "keys (n×3 int32) at buffer indices index (n int64, distinct) of an Open3D VoxelBlockGrid, in place: its\n"
         "tsdf, weight and color (or None) attributes as numpy views (capacity, r, r, r, channels) float32. The\n"
         "arithmetic of VoxelBlockGrid.integrate (depth scale 1); world_to_camera is the 4×4 extrinsic.");
+  m.def("ray_labels", &ray_labels, py::arg("label"), py::arg("votes"), py::arg("table"), py::arg("lo"), py::arg("dims"),
+        py::arg("points"), py::arg("rays"), py::arg("reach"), py::arg("voxel_size"),
+        "(flat, labels) of n world points (n×3 float64) in a fused map: the flat voxel index of each (-1 unallocated,\n"
+        "-2 outside the box) and the label it meets, its voxel's or the first along ±reach voxels of its unit ray\n"
+        "(rays n×3); -1 where a read left the box. label, votes: the grid's int32 channels (capacity, r, r, r, 1);\n"
+        "table: the buffer index (-1 unallocated) of every block of the box lo .. lo + dims - 1 (int64 3-vectors).");
   m.def("mean_pb_hierarchy_of_maps", &mean_pb_hierarchy_of_maps, py::arg("strength"), py::arg("orientation"),
         "higra's mean_pb_hierarchy (C++, from higra's headers) of float32 (H, W) boundary maps on their 4-adjacency\n"
         "graph, with the GIL released: edge weights higra.weight_graph(graph, strength, mean), orientations\n"

@@ -195,4 +195,26 @@ struct DepthFrame {
 void integrate_tsdf(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index,
                     std::int64_t n_blocks, const DepthFrame& frame, int threads);
 
+// The grid's label and votes channels ((capacity, r, r, r) int32) and a dense table of the buffer index
+// (-1: unallocated) of every block in the box lo .. lo + dims - 1, x slowest.
+struct VoxelLabels {
+  const std::int32_t* label;
+  const std::int32_t* votes;
+  std::int64_t capacity;
+  int resolution;
+  double voxel_size;
+};
+struct BlockTable {
+  const std::int32_t* index;
+  std::int64_t lo[3], dims[3];
+};
+
+// For n world points: the flat index of each one's voxel (-1 unallocated, -2 outside the table's box) and the
+// label it meets (VoxelMap.labels_at without corners): its voxel's, or, where that is allocated but unlabelled,
+// the first labelled voxel at ±1, ±2, ... ±reach voxels along its unit ray; -1 where a voxel it reads lies
+// outside the box (the caller asks the hash map). Throws std::invalid_argument at a table entry beyond the
+// capacity.
+void ray_labels(const VoxelLabels& voxels, const BlockTable& table, const double* points, const double* rays,
+                std::int64_t n, int reach, std::int64_t* flat_out, std::int32_t* label_out);
+
 } // namespace scenecut

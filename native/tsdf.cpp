@@ -1,5 +1,7 @@
-// TSDF integration of one frame into the blocks of an Open3D VoxelBlockGrid, in the grid's own buffers.
+// The voxel work of a fused map on an Open3D VoxelBlockGrid's own buffers: the TSDF integration of a frame,
+// and the look-up of the labels its points meet along their rays.
 //
+// Integration.
 // The arithmetic is Open3D's (IntegrateCPU in t/geometry/kernel/VoxelBlockGridImpl.h, 0.17-0.20): the
 // voxel (x, y, z) of block (X, Y, Z) is at (X·r + x, Y·r + y, Z·r + z)·voxel_size; it is moved into the
 // camera and projected in float32, reads the depth of the pixel its projection falls in (truncated, not
@@ -12,7 +14,14 @@
 // this one walks the blocks' voxels in buffer order, a contiguous range of blocks per thread.
 #include "scenecut_native.hpp"
 
+#ifdef __FAST_MATH__
+#error "tsdf.cpp reproduces Open3D's and numpy's float arithmetic: build it without -ffast-math"
+#endif
+
 #include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -78,6 +87,65 @@ void integrate_tsdf(const TsdfVolume& volume, const std::int32_t* keys, const st
                          n_blocks * (p + 1) / parts, std::cref(frame));
   integrate_range(volume, keys, index, 0, n_blocks / parts, frame);
   for (auto& worker : workers) worker.join();
+}
+
+namespace {
+
+// Flat index (buffer index · r³ + (z·r + y)·r + x) of the voxel nearest a world point, as numpy computes it in
+// VoxelMap.flat_of (rint(p / voxel_size), then floor division by r); -1 where the block is unallocated,
+// kOutside where it lies outside the table's box.
+constexpr std::int64_t kOutside = -2;
+
+// x rounded to the nearest integer, halves to even (numpy's rint), for |x| < 2**51: adding and taking away
+// 1.5 · 2**52 leaves no fraction bits; a call of std::nearbyint costs more than the rest of flat_of.
+inline double round_even(double x) {
+  constexpr double kShift = 6755399441055744.0;
+  return (x + kShift) - kShift;
+}
+
+std::int64_t flat_of(const VoxelLabels& voxels, const BlockTable& table, double x, double y, double z) {
+  const int r = voxels.resolution;
+  const double p[3] = {x, y, z};
+  std::int64_t block[3], local[3];
+  for (int a = 0; a < 3; ++a) {
+    const auto v = static_cast<std::int64_t>(round_even(p[a] / voxels.voxel_size));
+    block[a] = (v >= 0 ? v : v - (r - 1)) / r - table.lo[a];
+    local[a] = v - (block[a] + table.lo[a]) * r;
+    if (block[a] < 0 || block[a] >= table.dims[a]) return kOutside;
+  }
+  const std::int32_t index = table.index[(block[0] * table.dims[1] + block[1]) * table.dims[2] + block[2]];
+  if (index < 0) return -1;
+  if (index >= voxels.capacity)
+    throw std::invalid_argument("the block table holds buffer index " + std::to_string(index) +
+                                ", beyond the grid's capacity " + std::to_string(voxels.capacity));
+  return static_cast<std::int64_t>(index) * r * r * r + (local[2] * r + local[1]) * r + local[0];
+}
+
+// The voxel's label, 0 if it has none or no support left (VoxelMap.labels_at's reading).
+std::int32_t label_of(const VoxelLabels& voxels, std::int64_t flat) {
+  return flat >= 0 && voxels.votes[flat] > 0 ? voxels.label[flat] : 0;
+}
+
+} // namespace
+
+void ray_labels(const VoxelLabels& voxels, const BlockTable& table, const double* points, const double* rays,
+                std::int64_t n, int reach, std::int64_t* flat_out, std::int32_t* label_out) {
+  for (std::int64_t i = 0; i < n; ++i) {
+    const double* p = points + 3 * i;
+    const double* ray = rays + 3 * i;
+    const std::int64_t flat = flat_of(voxels, table, p[0], p[1], p[2]);
+    flat_out[i] = flat;
+    std::int32_t label = flat == kOutside ? -1 : label_of(voxels, flat);
+    // an allocated voxel without a label: the voxels along the ray, nearest first, in front before behind
+    for (int s = 1; flat >= 0 && label == 0 && s <= reach; ++s) {
+      for (int sign = 1; sign >= -1 && label == 0; sign -= 2) {
+        const double step = static_cast<double>(sign * s) * voxels.voxel_size;
+        const std::int64_t along = flat_of(voxels, table, p[0] + step * ray[0], p[1] + step * ray[1], p[2] + step * ray[2]);
+        label = along == kOutside ? -1 : label_of(voxels, along);
+      }
+    }
+    label_out[i] = label;
+  }
 }
 
 } // namespace scenecut

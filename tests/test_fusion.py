@@ -277,8 +277,21 @@ def test_a_frames_block_table_answers_as_the_hash_map(seq):
     expected = voxels._hash_find(queries)
     assert (expected >= 0).sum() > len(blocks) // 2 and (expected < 0).sum() > 100
     np.testing.assert_array_equal(voxels._find(queries), expected)
+    # the labels the frame's points meet along their rays: one native pass over the table, as the hash map gives them
+    world = frame.xyz[np.isfinite(frame.xyz[..., 2])].astype(np.float64) @ pose[:3, :3].T + pose[:3, 3]
+    world = np.concatenate([world, world[:500] + 2.0])  # outside the table's box as well
+    rays = world - pose[:3, 3]
+    rays /= np.linalg.norm(rays, axis=1)[:, None]
+    flat, labels = voxels.ray_labels(world, rays, reach=3)
+    outside = voxels._table.find(np.floor_divide(voxels.voxels_of(world), voxels.res)) == voxels._table.OUTSIDE
+    assert outside.sum() > 100
     voxels.end_frame()
     assert voxels._table is None
+    expected_flat, expected_labels = voxels.ray_labels(world, rays, reach=3)
+    np.testing.assert_array_equal(flat, expected_flat)
+    np.testing.assert_array_equal(labels, expected_labels)
+    own, _ = voxels.labels_at(world, flat=flat, corners=False)
+    assert (labels > 0).mean() > 0.5 and ((own == 0) & (labels > 0)).sum() > 20  # some found along the rays
 
 
 @pytest.mark.parametrize("resolution", [2, 8, 16])

@@ -81,6 +81,20 @@ def tsdf_of(xyz, rgb):
     return tuple(buffers)
 
 
+def ray_labels_of(xyz, labels):
+    """The labels the frame's points meet along their rays (camera at the origin) in 4³ blocks of 2 cm voxels
+    around them, labelled from ``labels``."""
+    points = xyz[np.isfinite(xyz[..., 2])].astype(np.float64)
+    keys = np.unique(np.floor(np.rint(points / 0.02) / 4).astype(np.int64), axis=0)
+    lo, dims = keys.min(axis=0), np.ptp(keys, axis=0) + 1
+    table = np.full(int(np.prod(dims)), -1, np.int32)
+    table[np.ravel_multi_index((keys - lo).T, dims)] = np.arange(len(keys))
+    label = np.resize(labels.ravel(), (len(keys), 4, 4, 4, 1)).astype(np.int32)
+    votes = (label % 3).astype(np.int32)  # a third without support
+    return _native.ray_labels(label, votes, table, lo, dims, points, points / np.linalg.norm(points, axis=1)[:, None],
+                              3, 0.02)
+
+
 CALLS = {
     "integral_normals": lambda xyz, rgb, labels, normals: _native.integral_normals(xyz, 0.02, 10.0, "covariance"),
     "region_moments": lambda xyz, rgb, labels, normals: _native.region_moments(
@@ -97,6 +111,7 @@ CALLS = {
     "write_pcd_xyzrgbl": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=False),
     "read_pcd": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=True),
     "integrate_tsdf": lambda xyz, rgb, labels, normals: tsdf_of(xyz, rgb),
+    "ray_labels": lambda xyz, rgb, labels, normals: ray_labels_of(xyz, labels),
     "mean_pb_hierarchy_of_maps": lambda xyz, rgb, labels, normals: _native.mean_pb_hierarchy_of_maps(
         (rgb[..., 0] / 255.0).astype(np.float32), (rgb[..., 1] * (np.pi / 255)).astype(np.float32)),
 }

@@ -298,6 +298,15 @@ def tsdf_call(n=2, capacity=2, keys=None, index=None, **change):
     return lambda: _native.integrate_tsdf(**args)
 
 
+def ray_labels_call(**change):
+    """ray_labels on a map of two 4³ blocks in a box of 2 × 1 × 1, with any argument replaced."""
+    args = dict(label=np.ones((2, 4, 4, 4, 1), np.int32), votes=np.ones((2, 4, 4, 4, 1), np.int32),
+                table=np.array([0, 1], np.int32), lo=np.zeros(3, np.int64), dims=np.array([2, 1, 1], np.int64),
+                points=np.full((3, 3), 0.05), rays=np.tile([0.0, 0.0, 1.0], (3, 1)), reach=2, voxel_size=0.1)
+    args.update(change)
+    return lambda: _native.ray_labels(**args)
+
+
 READ_ONLY = np.zeros((2, 4, 4, 4, 1), np.float32)
 READ_ONLY.flags.writeable = False
 
@@ -365,6 +374,16 @@ NATIVE_REFUSED = [
     ("tsdf: NaN pose", tsdf_call(world_to_camera=np.full((4, 4), np.nan)), "world_to_camera must be finite"),
     ("tsdf: zero voxel", tsdf_call(voxel_size=0.0), "voxel_size must be positive"),
     ("tsdf: no thread", tsdf_call(threads=0), "threads must be >= 1"),
+    # ray_labels
+    ("rays: a table entry beyond the capacity", ray_labels_call(table=np.array([0, 2], np.int32),
+                                                               points=np.array([[0.5, 0.05, 0.05]]), rays=np.ones((1, 3))),
+     "buffer index 2, beyond the grid's capacity 2"),
+    ("rays: table of another box", ray_labels_call(table=np.zeros(3, np.int32)), r"table must have shape \(dims"),
+    ("rays: votes of other blocks", ray_labels_call(votes=np.ones((3, 4, 4, 4, 1), np.int32)), "votes must have shape"),
+    ("rays: rays of other points", ray_labels_call(rays=np.ones((2, 3))), r"rays must have shape \(n, 3\) as points"),
+    ("rays: NaN point", ray_labels_call(points=np.full((3, 3), np.nan)), "points must be finite"),
+    ("rays: empty box", ray_labels_call(dims=np.array([2, 0, 1], np.int64)), r"dims must be in \[1, 2\*\*30\]"),
+    ("rays: negative reach", ray_labels_call(reach=-1), r"reach must be in \[0, 1024\]"),
     # a raw point far out aborted PCL's octree even under the camera transform, where it voxelises x/z, y/z, log z
     ("lccp: one far point", lambda: _native.lccp_segmentation(np.where(np.arange(7)[None, :, None] == 3, np.float32(3.4e38), XYZ)
                                                               .astype(np.float32), RGB), "more than 2\\*\\*23 voxels"),
@@ -391,6 +410,8 @@ def test_native_refuses_bad_sizes_and_ranges(call, match):
         tsdf_call(tsdf=np.zeros((2, 4, 4, 4, 1))),  # float64 buffer
         tsdf_call(keys=np.zeros((2, 3), np.int64)),
         tsdf_call(rgb=RGB.astype(np.float32)),
+        ray_labels_call(points=np.full((3, 3), 0.05, np.float32)),
+        ray_labels_call(table=np.array([0, 1], np.int64)),
     ],
 )
 def test_native_refuses_wrong_types(call):

@@ -142,8 +142,7 @@ class InstanceMap:
             lap = time.perf_counter()
             rays = world - translation
             rays /= np.sqrt(rays[:, 0] ** 2 + rays[:, 1] ** 2 + rays[:, 2] ** 2)[:, None]  # np.linalg.norm, faster
-            flat = self._voxels.flat_of(world)
-            before, _ = self._voxels.labels_at(world, rays, reach, corners=False, flat=flat)
+            flat, before = self._voxels.ray_labels(world, rays, reach)
             before = self._registry.resolve(before)
             t_lookup = time.perf_counter() - lap
 

@@ -270,6 +270,24 @@ class VoxelMap:
             out_l[missing], out_v[missing] = lab, vot
         return out_l, out_v
 
+    def ray_labels(self, points: np.ndarray, rays: np.ndarray, reach: int) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`flat_of`, :meth:`labels_at` label without ``corners``) of the points, given their unit ``rays``.
+
+        With a frame's block table (:meth:`begin_frame`), one native pass (:func:`scenecut3d._native.ray_labels`)
+        answers the points whose reads stay in the table's box; the hash map the others.
+        """
+        if self._table is None:
+            flat = self.flat_of(points)
+            return flat, self.labels_at(points, rays, reach, corners=False, flat=flat)[0]
+        table = self._table
+        flat, labels = _native.ray_labels(self.grid.attribute("label").numpy(), self.grid.attribute("votes").numpy(),
+                                          table.table, table.lo, table.dims, points, rays, reach, self.voxel)
+        outside = np.flatnonzero(flat == _BlockTable.OUTSIDE)
+        flat[outside] = self.flat_of(points[outside])
+        redo = np.flatnonzero(labels < 0)
+        labels[redo] = self.labels_at(points[redo], rays[redo], reach, corners=False, flat=flat[redo])[0]
+        return flat, labels
+
     def vote(self, flat: np.ndarray, labels: np.ndarray, root: np.ndarray) -> None:
         """One vote per voxel for the majority label of the points (voxel :meth:`flat_of` ``flat``) in it.
 
