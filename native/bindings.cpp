@@ -106,6 +106,10 @@ double non_negative(double value, const char* name) {
   if (value < 0) throw py::value_error(std::string(name) + " must be >= 0, got " + std::to_string(value));
   return value;
 }
+// fx, fy (i < 2) must be positive, cx, cy finite.
+double positive_or_centre(double value, int i) {
+  return i < 2 ? positive(value, i == 0 ? "fx" : "fy") : finite(value, i == 2 ? "cx" : "cy");
+}
 unsigned as_unsigned(std::int64_t value, const char* name) {
   if (value < 0 || value > static_cast<std::int64_t>(UINT_MAX))
     throw py::value_error(std::string(name) + " must be in [0, " + std::to_string(UINT_MAX) + "], got " +
@@ -562,7 +566,7 @@ void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, co
                              static_cast<float>(positive(depth_max, "depth_max"))};
   const double* k = intrinsic.data();
   const double intrinsic_values[4] = {k[0], k[4], k[2], k[5]};
-  for (int i = 0; i < 4; ++i) frame.intrinsic[i] = finite(intrinsic_values[i], "intrinsic");
+  for (int i = 0; i < 4; ++i) frame.intrinsic[i] = positive_or_centre(intrinsic_values[i], i);
   for (int i = 0; i < 12; ++i) frame.world_to_camera[i] = finite(world_to_camera.data()[i], "world_to_camera");
   if (threads < 1) throw py::value_error("threads must be >= 1, got " + std::to_string(threads));
   const std::int64_t n = keys.shape(0);
@@ -583,6 +587,38 @@ void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, co
         throw std::invalid_argument("keys[" + std::to_string(b) + "] is beyond 2**24 blocks from the origin");
   }
   scenecut::integrate_tsdf(volume, pkeys, pindex, n, frame, threads);
+}
+
+py::array_t<std::int32_t> frame_blocks(const py::object& depth_obj, const py::object& intrinsic_obj,
+                                       const py::object& camera_to_world_obj, double voxel_size, int resolution,
+                                       int stride, const py::object& offsets_obj, double depth_max,
+                                       std::int64_t max_mark) {
+  auto depth = require<float>(depth_obj, "depth", {-1, -1}, "(H, W)");
+  const ImageSize size = image_size(depth, "depth", 1);
+  auto intrinsic = require<double>(intrinsic_obj, "intrinsic", {3, 3}, "(3, 3)");
+  auto pose = require<double>(camera_to_world_obj, "camera_to_world", {4, 4}, "(4, 4)");
+  auto offsets = require<float>(offsets_obj, "offsets", {-1}, "(k,)");
+  if (resolution < 1 || resolution > 64) throw py::value_error("resolution must be in [1, 64], got " + std::to_string(resolution));
+  if (stride < 1) throw py::value_error("stride must be >= 1, got " + std::to_string(stride));
+  if (offsets.shape(0) < 1 || offsets.shape(0) > 1024) throw py::value_error("offsets must hold 1 to 1024 depths");
+  for (py::ssize_t k = 0; k < offsets.shape(0); ++k) finite(offsets.data()[k], "offsets");
+  if (max_mark < 0) throw py::value_error("max_mark must be >= 0");
+  scenecut::BlockSearch search{depth.data(), size.height, size.width, stride, {}, {},
+                               positive(voxel_size, "voxel_size"), resolution, offsets.data(),
+                               static_cast<int>(offsets.shape(0)), static_cast<float>(positive(depth_max, "depth_max")),
+                               max_mark};
+  const double* k = intrinsic.data();
+  const double intrinsic_values[4] = {k[0], k[4], k[2], k[5]};
+  for (int i = 0; i < 4; ++i) search.intrinsic[i] = positive_or_centre(intrinsic_values[i], i);
+  for (int i = 0; i < 12; ++i) search.camera_to_world[i] = finite(pose.data()[i], "camera_to_world");
+  std::vector<std::int32_t> blocks;
+  {
+    py::gil_scoped_release release;
+    blocks = scenecut::frame_blocks(search);
+  }
+  py::array_t<std::int32_t> out({static_cast<py::ssize_t>(blocks.size() / 3), py::ssize_t(3)});
+  std::copy(blocks.begin(), blocks.end(), out.mutable_data());
+  return out;
 }
 
 py::tuple ray_labels(const py::object& label_obj, const py::object& votes_obj, const py::object& table_obj,
@@ -704,6 +740,13 @@ PYBIND11_MODULE(_native, m) {
         "keys (n×3 int32) at buffer indices index (n int64, distinct) of an Open3D VoxelBlockGrid, in place: its\n"
         "tsdf, weight and color (or None) attributes as numpy views (capacity, r, r, r, channels) float32. The\n"
         "arithmetic of VoxelBlockGrid.integrate (depth scale 1); world_to_camera is the 4×4 extrinsic.");
+  m.def("frame_blocks", &frame_blocks, py::arg("depth"), py::arg("intrinsic"), py::arg("camera_to_world"),
+        py::arg("voxel_size"), py::arg("resolution"), py::arg("stride"), py::arg("offsets"), py::arg("depth_max"),
+        py::arg("max_mark"),
+        "(M, 3) int32 coordinates, sorted and unique, of the blocks of r³ voxels holding the voxel nearest to every\n"
+        "sample: every stride-th pixel's ray in both directions at its depth (H×W float32 metres, 0 none, at most\n"
+        "depth_max) plus each of the float32 offsets (clipped to [0, depth_max]), in float32 as VoxelMap.frame_blocks\n"
+        "computes it; duplicates removed by marking a box of at most max_mark blocks, else by sorting.");
   m.def("ray_labels", &ray_labels, py::arg("label"), py::arg("votes"), py::arg("table"), py::arg("lo"), py::arg("dims"),
         py::arg("points"), py::arg("rays"), py::arg("reach"), py::arg("voxel_size"),
         "(flat, labels) of n world points (n×3 float64) in a fused map: the flat voxel index of each (-1 unallocated,\n"

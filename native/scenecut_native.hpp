@@ -195,6 +195,27 @@ struct DepthFrame {
 void integrate_tsdf(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index,
                     std::int64_t n_blocks, const DepthFrame& frame, int threads);
 
+// What VoxelMap.frame_blocks searches: a depth image (H×W float32 metres, 0 none) seen from camera_to_world
+// (rows of [R | t]), sampled at every stride-th pixel in both directions, n_offsets depths along each ray around
+// the pixel's (offsets, metres, added in float32 and clipped to [0, depth_max]).
+struct BlockSearch {
+  const float* depth;
+  int height, width, stride;
+  double intrinsic[4];         // fx, fy, cx, cy
+  double camera_to_world[12];
+  double voxel_size;
+  int resolution;
+  const float* offsets;
+  int n_offsets;
+  float depth_max;
+  std::int64_t max_mark;       // largest box (in blocks) whose duplicates are removed by marking
+};
+
+// Block coordinates (x, y, z flattened, sorted by x, then y, then z, no duplicate) of the voxels
+// (nearest centre) of every sample, in VoxelMap.frame_blocks's float32 arithmetic. Throws
+// std::invalid_argument at a sample 2**22 voxels or more from the origin.
+std::vector<std::int32_t> frame_blocks(const BlockSearch& search);
+
 // The grid's label and votes channels ((capacity, r, r, r) int32) and a dense table of the buffer index
 // (-1: unallocated) of every block in the box lo .. lo + dims - 1, x slowest.
 struct VoxelLabels {

@@ -1,5 +1,5 @@
-// The voxel work of a fused map on an Open3D VoxelBlockGrid's own buffers: the TSDF integration of a frame,
-// and the look-up of the labels its points meet along their rays.
+// The voxel work of a fused map on an Open3D VoxelBlockGrid's own buffers: the blocks a frame integrates, the
+// TSDF integration, and the look-up of the labels the frame's points meet along their rays.
 //
 // Integration.
 // The arithmetic is Open3D's (IntegrateCPU in t/geometry/kernel/VoxelBlockGridImpl.h, 0.17-0.20): the
@@ -19,6 +19,7 @@
 #endif
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -146,6 +147,87 @@ void ray_labels(const VoxelLabels& voxels, const BlockTable& table, const double
     }
     label_out[i] = label;
   }
+}
+
+namespace {
+
+// x rounded to the nearest integer, halves to even (numpy's rint of float32), for |x| < 2**22.
+inline float round_even(float x) {
+  constexpr float kShift = 12582912.0f;  // 1.5 · 2**23
+  return (x + kShift) - kShift;
+}
+
+} // namespace
+
+// floor(a / b) for b > 0.
+inline std::int32_t floor_div(std::int32_t a, std::int32_t b) { return (a >= 0 ? a : a - (b - 1)) / b; }
+
+std::vector<std::int32_t> frame_blocks(const BlockSearch& search) {
+  const int r = search.resolution, stride = search.stride;
+  const float depth_max = search.depth_max;
+  float rotation[3][3], translation[3];
+  for (int a = 0; a < 3; ++a) {
+    for (int j = 0; j < 3; ++j) rotation[a][j] = static_cast<float>(search.camera_to_world[a * 4 + j] / search.voxel_size);
+    translation[a] = static_cast<float>(search.camera_to_world[a * 4 + 3] / search.voxel_size);
+  }
+  const std::int64_t rows = (search.height + stride - 1) / stride, cols = (search.width + stride - 1) / stride;
+  std::vector<std::int32_t> coords;  // x, y, z of every sample's block
+  coords.reserve(static_cast<std::size_t>(rows * cols * search.n_offsets * 3));
+  std::int32_t lo[3] = {INT32_MAX, INT32_MAX, INT32_MAX}, hi[3] = {INT32_MIN, INT32_MIN, INT32_MIN};
+  for (int row = 0; row < search.height; row += stride) {
+    const float ray_y = static_cast<float>((static_cast<double>(row) - search.intrinsic[3]) / search.intrinsic[1]);
+    for (int col = 0; col < search.width; col += stride) {
+      const float z = search.depth[static_cast<std::int64_t>(row) * search.width + col];
+      if (!(z > 0 && z <= depth_max)) continue;
+      const float ray_x = static_cast<float>((static_cast<double>(col) - search.intrinsic[2]) / search.intrinsic[0]);
+      float along[3];
+      for (int a = 0; a < 3; ++a) along[a] = ray_x * rotation[a][0] + ray_y * rotation[a][1] + rotation[a][2];
+      for (int k = 0; k < search.n_offsets; ++k) {
+        const float t = std::min(std::max(z + search.offsets[k], 0.0f), depth_max);
+        for (int a = 0; a < 3; ++a) {
+          const float voxel = along[a] * t + translation[a];
+          if (!(std::abs(voxel) < 4194304.0f))
+            throw std::invalid_argument("the frame reaches 2**22 voxels or more from the origin (a pose or depth far out?)");
+          // numpy's floor(rint(voxel) / r) in float32 is the integer floor division below 2**22
+          const std::int32_t block = floor_div(static_cast<std::int32_t>(round_even(voxel)), r);
+          lo[a] = std::min(lo[a], block);
+          hi[a] = std::max(hi[a], block);
+          coords.push_back(block);
+        }
+      }
+    }
+  }
+  const std::size_t n = coords.size() / 3;
+  if (!n) return {};
+  std::int64_t dims[3];
+  for (int a = 0; a < 3; ++a) dims[a] = static_cast<std::int64_t>(hi[a]) - lo[a] + 1;
+  const std::int64_t cells = dims[0] * dims[1] * dims[2];
+  auto code_of = [&](std::size_t i) {
+    return ((coords[3 * i] - lo[0]) * dims[1] + (coords[3 * i + 1] - lo[1])) * dims[2] + (coords[3 * i + 2] - lo[2]);
+  };
+  std::vector<std::int64_t> codes;
+  if (cells <= search.max_mark) {  // marking a dense box, one bit per block: faster than sorting when the box is small
+    std::vector<std::uint64_t> mark(static_cast<std::size_t>((cells + 63) / 64), 0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::int64_t code = code_of(i);
+      mark[code >> 6] |= std::uint64_t(1) << (code & 63);
+    }
+    for (std::size_t w = 0; w < mark.size(); ++w)
+      for (std::uint64_t bits = mark[w]; bits; bits &= bits - 1)
+        codes.push_back(static_cast<std::int64_t>(w) * 64 + __builtin_ctzll(bits));
+  } else {
+    codes.resize(n);
+    for (std::size_t i = 0; i < n; ++i) codes[i] = code_of(i);
+    std::sort(codes.begin(), codes.end());
+    codes.erase(std::unique(codes.begin(), codes.end()), codes.end());
+  }
+  std::vector<std::int32_t> blocks(3 * codes.size());
+  for (std::size_t i = 0; i < codes.size(); ++i) {
+    blocks[3 * i] = static_cast<std::int32_t>(codes[i] / (dims[1] * dims[2]) + lo[0]);
+    blocks[3 * i + 1] = static_cast<std::int32_t>(codes[i] / dims[2] % dims[1] + lo[1]);
+    blocks[3 * i + 2] = static_cast<std::int32_t>(codes[i] % dims[2] + lo[2]);
+  }
+  return blocks;
 }
 
 } // namespace scenecut

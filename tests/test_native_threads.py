@@ -112,6 +112,9 @@ CALLS = {
     "read_pcd": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=True),
     "integrate_tsdf": lambda xyz, rgb, labels, normals: tsdf_of(xyz, rgb),
     "ray_labels": lambda xyz, rgb, labels, normals: ray_labels_of(xyz, labels),
+    "frame_blocks": lambda xyz, rgb, labels, normals: _native.frame_blocks(
+        np.nan_to_num(xyz[..., 2], nan=0.0), np.array([[F, 0, CX], [0, F, CY], [0, 0, 1]]), np.eye(4), 0.01, 4, 1,
+        np.linspace(-0.02, 0.02, 3, dtype=np.float32), 10.0, 1 << 26),
     "mean_pb_hierarchy_of_maps": lambda xyz, rgb, labels, normals: _native.mean_pb_hierarchy_of_maps(
         (rgb[..., 0] / 255.0).astype(np.float32), (rgb[..., 1] * (np.pi / 255)).astype(np.float32)),
 }

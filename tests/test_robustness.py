@@ -307,6 +307,15 @@ def ray_labels_call(**change):
     return lambda: _native.ray_labels(**args)
 
 
+def blocks_call(**change):
+    """frame_blocks on the small test frame, with any argument replaced."""
+    args = dict(depth=XYZ[..., 2].copy(), intrinsic=np.array([[5.0, 0, 3], [0, 5, 2.5], [0, 0, 1]]),
+                camera_to_world=np.eye(4), voxel_size=0.1, resolution=4, stride=2,
+                offsets=np.array([-0.1, 0.0, 0.1], np.float32), depth_max=5.0, max_mark=1 << 20)
+    args.update(change)
+    return lambda: _native.frame_blocks(**args)
+
+
 READ_ONLY = np.zeros((2, 4, 4, 4, 1), np.float32)
 READ_ONLY.flags.writeable = False
 
@@ -374,6 +383,16 @@ NATIVE_REFUSED = [
     ("tsdf: NaN pose", tsdf_call(world_to_camera=np.full((4, 4), np.nan)), "world_to_camera must be finite"),
     ("tsdf: zero voxel", tsdf_call(voxel_size=0.0), "voxel_size must be positive"),
     ("tsdf: no thread", tsdf_call(threads=0), "threads must be >= 1"),
+    # frame_blocks
+    ("blocks: a pose far out", blocks_call(camera_to_world=np.diag([1.0, 1.0, 1.0, 1.0]) + np.eye(4, k=3) * 1e6),
+     "2\\*\\*22 voxels or more from the origin"),
+    ("blocks: NaN pose", blocks_call(camera_to_world=np.full((4, 4), np.nan)), "camera_to_world must be finite"),
+    ("blocks: zero focal length", blocks_call(intrinsic=np.array([[0.0, 0, 3], [0, 5, 2.5], [0, 0, 1]])),
+     "fx must be positive"),
+    ("blocks: no offset", blocks_call(offsets=np.zeros(0, np.float32)), "offsets must hold 1 to 1024 depths"),
+    ("blocks: zero stride", blocks_call(stride=0), "stride must be >= 1"),
+    ("blocks: zero resolution", blocks_call(resolution=0), r"resolution must be in \[1, 64\]"),
+    ("blocks: infinite offset", blocks_call(offsets=np.array([np.inf], np.float32)), "offsets must be finite"),
     # ray_labels
     ("rays: a table entry beyond the capacity", ray_labels_call(table=np.array([0, 2], np.int32),
                                                                points=np.array([[0.5, 0.05, 0.05]]), rays=np.ones((1, 3))),
@@ -411,6 +430,8 @@ def test_native_refuses_bad_sizes_and_ranges(call, match):
         tsdf_call(keys=np.zeros((2, 3), np.int64)),
         tsdf_call(rgb=RGB.astype(np.float32)),
         ray_labels_call(points=np.full((3, 3), 0.05, np.float32)),
+        blocks_call(depth=XYZ[..., 2].astype(np.float64)),
+        blocks_call(offsets=np.zeros(3)),
         ray_labels_call(table=np.array([0, 1], np.int64)),
     ],
 )

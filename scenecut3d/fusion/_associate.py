@@ -58,21 +58,28 @@ class _Record:
     viewpoint: np.ndarray | None = None  # the camera centre it was first seen from
     lo: np.ndarray = field(default_factory=lambda: np.full(3, np.inf))  # box of its plane segments' points
     hi: np.ndarray = field(default_factory=lambda: np.full(3, -np.inf))
+    # (n, plane) of the last fit: the plane moments change only with n (a merge or a frame adding plane points)
+    _fitted: tuple = field(default=(-1.0, None), repr=False)
 
     @property
     def kind(self) -> str:
         return "plane" if self.plane_points > self.object_points else "object"
 
     def plane(self) -> np.ndarray | None:
-        """Least-squares plane (n, d) of its plane segments' points, n towards its first viewpoint."""
-        if self.n < 3:
-            return None
-        mean = self.s / self.n
-        cov = self.ss / self.n - np.outer(mean, mean)
-        normal = np.linalg.eigh(cov)[1][:, 0]
-        if self.viewpoint is not None and normal @ (self.viewpoint - mean) < 0:
-            normal = -normal
-        return np.array([*normal, -normal @ mean])
+        """Least-squares plane (n, d) of its plane segments' points, n towards its first viewpoint (not to be
+        modified: the fit is kept until the moments change)."""
+        if self._fitted[0] == self.n:
+            return self._fitted[1]
+        plane = None
+        if self.n >= 3:
+            mean = self.s / self.n
+            cov = self.ss / self.n - np.outer(mean, mean)
+            normal = np.linalg.eigh(cov)[1][:, 0]
+            if self.viewpoint is not None and normal @ (self.viewpoint - mean) < 0:
+                normal = -normal
+            plane = np.array([*normal, -normal @ mean])
+        self._fitted = (self.n, plane)
+        return plane
 
     def absorb(self, other: "_Record") -> None:
         self.plane_points += other.plane_points

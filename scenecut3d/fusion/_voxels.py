@@ -101,39 +101,15 @@ class VoxelMap:
         ``max(1, r // 2)``-th pixel in both directions, sampled at most half a block apart along each ray.
         Open3D's ``compute_unique_block_coordinates`` does this along every fourth pixel's ray (fixed) within
         the integration's truncation distance: too sparse for 4³ blocks (holes) and a band wider than the surface
-        needs; this is the same sampling in numpy, per axis in float32, with the duplicates removed by marking
-        a dense box of the frame's blocks (faster here than Open3D's concurrent hash set).
+        needs; this is the same sampling, per axis in float32, in one native pass
+        (:func:`scenecut3d._native.frame_blocks`; duplicates removed by marking a dense box of the frame's blocks,
+        faster than Open3D's concurrent hash set).
         """
-        stride = max(1, self.res // 2)
-        d = depth[::stride, ::stride]
-        rows, cols = np.nonzero((d > 0) & (d <= self.depth_max))
-        if not len(rows):
-            return np.zeros((0, 3), np.int32)
-        z = d[rows, cols].astype(np.float32)
-        ray_x = ((cols * stride - intrinsic[0, 2]) / intrinsic[0, 0]).astype(np.float32)
-        ray_y = ((rows * stride - intrinsic[1, 2]) / intrinsic[1, 1]).astype(np.float32)
         samples = int(np.ceil(2 * self.margin / (self.res * self.voxel / 2))) + 1
         offsets = np.linspace(-self.margin, self.margin, samples, dtype=np.float32)
-        depths = [np.clip(z + offset, 0, self.depth_max) for offset in offsets]
-        rotation, translation = pose[:3, :3] / self.voxel, pose[:3, 3] / self.voxel  # to voxel units
-        axes = []
-        for a in range(3):  # block coordinate of the voxel (nearest centre) of every sample, one axis at a time
-            along = ray_x * np.float32(rotation[a, 0]) + ray_y * np.float32(rotation[a, 1]) + np.float32(rotation[a, 2])
-            voxel = np.concatenate([np.rint(along * t + np.float32(translation[a])) for t in depths])
-            axes.append(np.floor(voxel / self.res).astype(np.int32))
-        origin = np.array([int(a.min()) for a in axes])
-        dims = np.array([int(a.max()) + 1 for a in axes]) - origin
-        bx, by, bz = (axes[a].astype(np.int64) - origin[a] for a in range(3))
-        code = (bx * dims[1] + by) * dims[2] + bz
-        if np.prod(dims) <= _MAX_MARK:
-            mark = np.zeros(int(np.prod(dims)), bool)
-            mark[code] = True
-            code = np.flatnonzero(mark)
-        else:  # a box too large to mark (fine voxels, far depth): sort instead
-            code = np.unique(code)
-        rest, z_block = np.divmod(code, dims[2])
-        x_block, y_block = np.divmod(rest, dims[1])
-        return (np.stack([x_block, y_block, z_block], axis=1) + origin).astype(np.int32)
+        return _native.frame_blocks(np.ascontiguousarray(depth, np.float32), np.asarray(intrinsic, np.float64),
+                                    np.asarray(pose, np.float64), self.voxel, self.res, max(1, self.res // 2),
+                                    offsets, self.depth_max, _MAX_MARK)
 
     def integrate(self, blocks: np.ndarray, depth: np.ndarray, color: np.ndarray, intrinsic: np.ndarray,
                   pose: np.ndarray) -> None:
