@@ -249,6 +249,25 @@ def test_tsdf_integration_is_open3ds(seq, color):
                                       theirs.attribute("color").numpy()[reference])
 
 
+def test_mesh_labels_do_not_depend_on_the_face_order():
+    """Unlabelled vertices take their labelled neighbours' smallest label, whatever order the faces come in."""
+    from scenecut3d.fusion._outputs import _fill
+
+    n = 41  # a strip of triangles: label 2 at its left end, 1 at its right end, nothing between
+    top, bottom = np.arange(n), np.arange(n, 2 * n)
+    faces = np.concatenate([np.stack([top[:-1], bottom[:-1], top[1:]], axis=1),
+                            np.stack([top[1:], bottom[:-1], bottom[1:]], axis=1)])
+    labels = np.zeros(2 * n, np.int32)
+    labels[[0, n]], labels[[n - 1, 2 * n - 1]] = 2, 1
+    filled = _fill(labels, faces, rounds=n)
+    assert set(filled[:5]) == {2} and set(filled[n - 5:n]) == {1} and (filled > 0).all()
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        shuffled = faces[rng.permutation(len(faces))][:, rng.permutation(3)]
+        np.testing.assert_array_equal(_fill(labels, shuffled, rounds=n), filled)
+    assert _fill(labels, faces, rounds=2)[n // 2] == 0  # only as far as the rounds reach
+
+
 def test_without_colour_the_map_is_the_same_but_grey(seq):
     coloured, grey = fuse_oracle(seq), fuse_oracle(seq, config=CONFIG.replace(color=False))
     for k in range(len(seq.scenes)):

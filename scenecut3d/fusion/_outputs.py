@@ -107,19 +107,25 @@ def _plane_of(points: np.ndarray, start: np.ndarray | None, viewpoint, inlier_di
 
 
 def _fill(labels: np.ndarray, faces: np.ndarray, rounds: int = 16) -> np.ndarray:
-    """Give unlabelled vertices the label of a labelled neighbour on the mesh, up to ``rounds`` edges away.
+    """Give unlabelled vertices the smallest label of their labelled neighbours on the mesh, up to ``rounds``
+    edges away.
 
     Votes label only the voxels that frames' sampled points fell in; surface between them (seen
-    at a stride, or interpolated by the TSDF) takes its neighbours' instance.
+    at a stride, or interpolated by the TSDF) takes its neighbours' instance. The smallest, not any: Open3D
+    extracts the mesh in parallel, in an order that changes from run to run.
     """
     labels = labels.copy()
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     edges = np.concatenate([edges, edges[:, ::-1]])
+    unset = np.iinfo(labels.dtype).max
     for _ in range(rounds):
         open_edges = edges[(labels[edges[:, 0]] == 0) & (labels[edges[:, 1]] > 0)]
         if not len(open_edges):
             break
-        labels[open_edges[:, 0]] = labels[open_edges[:, 1]]
+        smallest = np.full(len(labels), unset, labels.dtype)
+        np.minimum.at(smallest, open_edges[:, 0], labels[open_edges[:, 1]])
+        reached = smallest != unset
+        labels[reached] = smallest[reached]
     return labels
 
 
