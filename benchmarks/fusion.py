@@ -14,7 +14,10 @@ Generated sequences (``scenecut3d.synthetic.sequence(seed, n_frames)``), per seq
 * **cost**: median ms per frame of fusion alone (blocks, TSDF, look-up, association, votes) and of the
   segmentation in the same run, and their ratio; fusion's median CPU time per frame (all threads: on a
   shared machine steadier than the wall clock); also the mean (which a slow frame, such as one
-  that grows the voxel grid, raises) and both per part.
+  that grows the voxel grid, raises) and both per part;
+* **pipeline** (``--pipeline-rounds``): wall ms per frame of the whole job on the same sequences,
+  segmentation alone (``SceneCut.stream``) against fusion one frame at a time and streamed
+  (``InstanceMap.stream``, as ``fuse`` and the CLI run it); the difference is what fusion adds.
 
 ``--icl PATH`` also fuses the ICL-NUIM living room (every ``--stride``-th frame) into
 ``benchmarks/results/fusion_icl/`` and writes ``docs/fusion_livingroom.png``: for its first and
@@ -42,7 +45,7 @@ from scenecut3d.fusion import FusionConfig, InstanceMap, render
 from scenecut3d.synthetic import sequence
 
 
-#: The parts of a frame's fusion time (InstanceMap.timings): the frame's blocks, Open3D's TSDF integration and the
+#: The parts of a frame's fusion time (InstanceMap.timings): the frame's blocks, the TSDF integration and the
 #: instance field's.
 PARTS = ("blocks", "tsdf", "lookup", "associate", "vote")
 
@@ -105,6 +108,41 @@ def run_generated(seed: int, n_frames: int, width: int, height: int, config: Fus
             "parts_mean_ms": {k: 1000 * float(np.mean([t[k] for t in fused.timings])) for k in PARTS}}
 
 
+def run_pipeline(seeds: list, n_frames: int, width: int, height: int, config: FusionConfig, cut: SceneCut,
+                 rounds: int) -> dict:
+    """Wall time per frame, medians of ``rounds`` interleaved rounds over the generated sequences (one map each):
+    segmentation alone (``SceneCut.stream``), fusion with segmentation one frame at a time (``integrate``) and
+    streamed (``InstanceMap.stream``: the next frames segmented while one is integrated)."""
+    paths = [sequence(seed, n_frames, width, height) for seed in seeds]
+    n = sum(len(p.frames) for p in paths)
+
+    def segment_only():
+        for path in paths:
+            list(cut.stream(path.frames))
+
+    def one_at_a_time():
+        for path in paths:
+            fused = InstanceMap(config, segmenter=cut)
+            for frame, pose in zip(path.frames, path.poses):
+                fused.integrate(frame, pose)
+
+    def streamed():
+        for path in paths:
+            list(InstanceMap(config, segmenter=cut).stream(path.frames, path.poses))
+
+    runs = {"segmentation alone (stream)": segment_only, "fusion, one frame at a time": one_at_a_time,
+            "fusion, streamed": streamed}
+    times = {name: [] for name in runs}
+    segment_only()  # warm-up
+    for _ in range(rounds):
+        for name, run in runs.items():
+            start = time.perf_counter()
+            run()
+            times[name].append((time.perf_counter() - start) / n * 1e3)
+    return {"frames": n, "rounds": rounds, "ms_per_frame": {name: median(t) for name, t in times.items()},
+            "runs_ms": times}
+
+
 def half_size(image: np.ndarray) -> np.ndarray:
     """The picture at half its width and height (Lanczos), to keep docs/ small."""
     from PIL import Image
@@ -154,6 +192,8 @@ def main(argv=None) -> int:
     parser.add_argument("--size", default="640x480", help="generated frame size (default %(default)s)")
     parser.add_argument("--voxel", type=float, default=0.01, help="voxel size in metres (default %(default)s)")
     parser.add_argument("--no-generated", action="store_true", help="skip the generated sequences")
+    parser.add_argument("--pipeline-rounds", type=int, default=2,
+                        help="rounds of the pipeline table on the generated sequences (0: none; default %(default)s)")
     parser.add_argument("--icl", type=Path, help="ICL-NUIM living room folder to fuse and picture")
     parser.add_argument("--stride", type=int, default=1, help="ICL: every STRIDE-th frame (default 1)")
     parser.add_argument("--max-frames", type=int, help="ICL: at most this many frames")
@@ -184,6 +224,14 @@ def main(argv=None) -> int:
         print_table("fusion time per frame by part, median / mean ms", ["seed", *PARTS],
                     [[r["seed"], *(f"{r['parts_ms'][k]:.0f} / {r['parts_mean_ms'][k]:.0f}" for k in PARTS)]
                      for r in results["generated"]])
+    if not args.no_generated and args.pipeline_rounds > 0:
+        seeds = [int(s) for s in args.seeds.split(",")]
+        results["pipeline"] = r = run_pipeline(seeds, args.frames, width, height, config, cut, args.pipeline_rounds)
+        alone = r["ms_per_frame"]["segmentation alone (stream)"]
+        print_table(f"the whole pipeline, {r['frames']} generated frames, wall ms per frame",
+                    ["run", "ms / frame", "beyond segmentation alone"],
+                    [[name, f"{ms:.0f}", f"{ms - alone:+.0f}"] for name, ms in r["ms_per_frame"].items()],
+                    f"medians of {r['rounds']} interleaved rounds; a new map per sequence (its first frame allocates the grid)")
     if args.icl is not None:
         results["icl"] = run_icl(args.icl, args.stride, args.max_frames, config, cut, args.out / "fusion_icl", args.picture)
         r = results["icl"]

@@ -224,9 +224,11 @@ def _fuse(args) -> int:
         raise ValueError(f"no frame of {args.dataset} has a pose")
     fused = InstanceMap(config, segmentation_config=_config(args))
     with _warnings_to_stderr("fuse"):
-        for ref in tqdm(refs, desc="fuse", unit="frame", disable=None if not args.progress else False,
-                        file=sys.stderr):
-            fused.integrate(ref.frame(strict=args.strict), ref.pose, name=ref.name)
+        fusing = fused.stream((ref.frame(strict=args.strict) for ref in refs), [ref.pose for ref in refs],
+                              names=[ref.name for ref in refs])
+        for _ in tqdm(fusing, total=len(refs), desc="fuse", unit="frame", disable=None if not args.progress else False,
+                      file=sys.stderr):
+            pass
     paths = fused.export(args.output)
     planes = sum(i.kind == "plane" for i in fused.instances)
     print(f"{len(refs)} frames fused: {len(fused.instances)} instances ({planes} planes, "

@@ -1,4 +1,4 @@
-"""Smoke runs of benchmarks/accuracy.py and benchmarks/speed.py on tiny settings (they print and write; they never assert)."""
+"""Smoke runs of benchmarks/accuracy.py, speed.py and fusion.py on tiny settings (they print and write; they never assert)."""
 
 from __future__ import annotations
 
@@ -54,3 +54,12 @@ def test_speed_smoke(tmp_path):
                "--out", tmp_path, cwd=tmp_path)
     assert "Speed of scenecut3d per stage" in proc.stdout and "total / PCL baseline" in proc.stdout
     assert json.loads((tmp_path / "speed.json").read_text())["speed"]["summary"]["methods_s"]["pcl"] > 0
+
+
+def test_fusion_smoke(tmp_path):
+    proc = run("fusion.py", "--seeds", "3", "--frames", "3", "--size", "160x120", "--voxel", "0.04",
+               "--pipeline-rounds", "1", "--out", tmp_path, cwd=tmp_path)
+    assert "generated sequences, 3 frames of 160x120" in proc.stdout and "fusion, streamed" in proc.stdout
+    report = json.loads((tmp_path / "fusion.json").read_text())
+    assert report["generated"][0]["mesh_vertices"] > 0
+    assert report["pipeline"]["frames"] == 3 and report["pipeline"]["ms_per_frame"]["fusion, streamed"] > 0

@@ -348,6 +348,48 @@ def test_real_pipeline_keeps_the_large_surfaces(seq, fused_scenecut):
     assert covering > 0.6
 
 
+def test_a_stream_fuses_as_frame_by_frame(seq, fused_scenecut):
+    """fuse() segments the next frames on the stream's threads while it integrates one: the same map."""
+    one_by_one = InstanceMap(CONFIG)
+    for frame, pose in zip(seq.frames, seq.poses):
+        one_by_one.integrate(frame, pose)
+    assert len(fused_scenecut) == len(one_by_one) == len(seq.scenes)
+    for k in range(len(seq.scenes)):
+        np.testing.assert_array_equal(fused_scenecut.labels_for(k), one_by_one.labels_for(k))
+    assert [(i.id, i.kind, i.frames, i.voxel_count) for i in fused_scenecut.instances] == \
+        [(i.id, i.kind, i.frames, i.voxel_count) for i in one_by_one.instances]
+    assert all(t["segmentation"] > 0 for t in fused_scenecut.timings)  # timed on the segmenting threads
+    # a custom segmenter's duck-typed segmentations; frames, poses and names read lazily
+    segment, frames = oracle(seq)
+    streamed = InstanceMap(CONFIG, segmenter=segment)
+    names = (f"view{k}" for k in range(len(frames)))
+    labels = list(streamed.stream(iter(frames), iter(seq.poses), names=names, workers=2))
+    reference = InstanceMap(CONFIG, segmenter=segment)
+    for k, (frame, pose) in enumerate(zip(frames, seq.poses)):
+        np.testing.assert_array_equal(labels[k], reference.integrate(frame, pose))  # the ids as they were then
+    for k in range(len(frames)):
+        np.testing.assert_array_equal(streamed.labels_for(k), reference.labels_for(k))
+    assert [name for *_, name in streamed._frames] == [f"view{k}" for k in range(len(frames))]
+
+
+def test_a_stream_of_mismatched_lengths_or_bad_frames_stops_with_the_reason(seq):
+    segment, frames = oracle(seq)
+    with pytest.raises(ValueError, match="frame 3 has no pose"):
+        list(InstanceMap(CONFIG, segmenter=segment).stream(frames, seq.poses[:3]))
+    fused = InstanceMap(CONFIG, segmenter=segment)
+    with pytest.raises(ValueError, match="more poses than the 2 frames"):
+        list(fused.stream(frames[:2], seq.poses))
+    assert len(fused) == 2
+    with pytest.raises(ValueError, match="frame 1 has no name"):
+        list(InstanceMap(CONFIG, segmenter=segment).stream(frames, seq.poses, names=["a"]))
+    with pytest.raises(ValueError, match="more names than the 4 frames"):
+        list(InstanceMap(CONFIG, segmenter=segment).stream(frames, seq.poses, names="abcde"))
+    with pytest.raises(ValueError, match="frame 1 of the stream: cannot segment 'no frame'"):
+        list(InstanceMap(CONFIG).stream([seq.frames[0], "no frame"], seq.poses[:2]))
+    with pytest.raises(ValueError, match="pose of frame 1"):
+        list(InstanceMap(CONFIG, segmenter=segment).stream(frames[:2], [seq.poses[0], np.full((4, 4), np.nan)]))
+
+
 def test_given_segmentations_are_not_segmented_again(seq):
     cut = SceneCut()
     segs = [cut(frame) for frame in seq.frames[:2]]

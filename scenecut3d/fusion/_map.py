@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -12,6 +14,8 @@ from ._validate import check_pose, check_poses
 from ._voxels import VoxelMap
 
 __all__ = ["InstanceMap", "fuse"]
+
+_NO_NAME = object()  # what an exhausted names iterator gives in InstanceMap.stream
 
 
 class InstanceMap:
@@ -36,9 +40,10 @@ class InstanceMap:
     Attributes
     ----------
     timings : list of dict
-        Per integrated frame, seconds: ``"segmentation"`` (0 for a given Segmentation),
+        Per integrated frame, seconds: ``"segmentation"`` (0 for a given Segmentation; in :meth:`stream`, on
+        its thread, beside other frames' work),
         ``"fusion"`` (everything else) and its parts: ``"blocks"`` (the frame's blocks and their table),
-        ``"lookup"`` (the map at the frame's points), ``"tsdf"`` (Open3D's integration), ``"associate"``,
+        ``"lookup"`` (the map at the frame's points), ``"tsdf"`` (the TSDF integration), ``"associate"``,
         ``"vote"``.
 
     Examples
@@ -78,19 +83,24 @@ class InstanceMap:
         return f"InstanceMap({len(self)} frames, {len(self._registry.records)} instances, voxel {self.config.voxel_size} m)"
 
     # -- integration ------------------------------------------------------------------------------
+    def _segmenter_of(self):
+        if self._segmenter is None:
+            from ..pipeline import SceneCut
+
+            self._segmenter = SceneCut(self._segmentation_config)
+        return self._segmenter
+
     def _segment(self, frame, intrinsics, depth_scale):
+        """(segmentation, seconds it took): a Segmentation passes through; anything else is segmented."""
         from ..frame import as_frame
         from ..segmentation import Segmentation
 
         if isinstance(frame, Segmentation):
             return frame, 0.0
         frame = as_frame(frame, intrinsics, depth_scale)
-        if self._segmenter is None:
-            from ..pipeline import SceneCut
-
-            self._segmenter = SceneCut(self._segmentation_config)
+        segmenter = self._segmenter_of()
         start = time.perf_counter()
-        seg = self._segmenter(frame)
+        seg = segmenter(frame)
         return seg, time.perf_counter() - start
 
     def integrate(self, frame, pose, *, intrinsics=None, depth_scale: float | None = None, name: str | None = None
@@ -113,7 +123,72 @@ class InstanceMap:
             A missing, non-finite or non-rigid pose, or a frame of another size than the first.
         """
         pose = check_pose(pose, f"pose of frame {len(self)}")
-        seg, seg_time = self._segment(frame, intrinsics, depth_scale)
+        return self._add(*self._segment(frame, intrinsics, depth_scale), pose, name)
+
+    def stream(self, frames, poses, *, intrinsics=None, depth_scale: float | None = None, names=None,
+               workers: int | None = None) -> Iterator[np.ndarray]:
+        """Integrate posed frames in order while the next ones are segmented; yields each frame's labels.
+
+        The frames are segmented on ``workers`` threads, as :meth:`scenecut3d.SceneCut.stream` does, a few
+        frames ahead of the one being integrated here: a live camera or a sequence is fused at the rate of
+        the slower of the two, not of both one after the other.
+
+        Parameters
+        ----------
+        frames : iterable
+            What :meth:`integrate` takes; read lazily, possibly endless.
+        poses : iterable of (4, 4) array_like
+            The frames' camera-to-world poses, in the same order.
+        intrinsics, depth_scale : optional
+            As for :meth:`integrate`, for every frame.
+        names : iterable of str, optional
+            The frames' names (as for :meth:`integrate`).
+        workers : int, optional
+            Segmenting threads; default: the CPU cores available.
+
+        Yields
+        ------
+        (H, W) int32 array
+            Each frame's labels in global ids, as :meth:`integrate` returns them.
+
+        Raises
+        ------
+        ValueError
+            What :meth:`integrate` raises, and ``frames``, ``poses`` and ``names`` of different lengths
+            (once the shortest ends). A frame's segmentation error names the frame (as the stream's).
+
+        Examples
+        --------
+        >>> from scenecut3d.fusion import InstanceMap, FusionConfig
+        >>> from scenecut3d.synthetic import sequence
+        >>> seq = sequence(0, n_frames=3, width=160, height=120)
+        >>> fused = InstanceMap(FusionConfig(voxel_size=0.04, sdf_trunc=0.12, min_weight=1))
+        >>> [labels.shape for labels in fused.stream(seq.frames, seq.poses, workers=2)]
+        [(120, 160), (120, 160), (120, 160)]
+        """
+        from .._stream import check_stream_arguments, segment_stream
+
+        workers, buffer = check_stream_arguments(workers, None)
+        self._segmenter_of()  # built here, not by the first worker
+        poses, names = iter(poses), None if names is None else iter(names)
+        count = 0
+        with contextlib.closing(segment_stream(lambda f: self._segment(f, intrinsics, depth_scale), frames, workers,
+                                               buffer)) as segmented:
+            for seg, seg_time in segmented:
+                pose, name = next(poses, None), None if names is None else next(names, _NO_NAME)
+                if pose is None:
+                    raise ValueError(f"frame {count} has no pose: give one pose per frame")
+                if name is _NO_NAME:
+                    raise ValueError(f"frame {count} has no name: give one name per frame, or none")
+                yield self._add(seg, seg_time, check_pose(pose, f"pose of frame {len(self)}"), name)
+                count += 1
+        if next(poses, None) is not None:
+            raise ValueError(f"more poses than the {count} frames")
+        if names is not None and next(names, _NO_NAME) is not _NO_NAME:
+            raise ValueError(f"more names than the {count} frames")
+
+    def _add(self, seg, seg_time: float, pose: np.ndarray, name: str | None) -> np.ndarray:
+        """Integrate a frame's segmentation at a checked ``pose``; its labels in global ids."""
         start = time.perf_counter()
         frame = seg.frame
         if self._shape is None:
@@ -238,7 +313,8 @@ class InstanceMap:
 
 def fuse(frames, poses, intrinsics=None, config: FusionConfig | None = None, *, depth_scale: float | None = None,
          segmentation_config=None, names=None) -> InstanceMap:
-    """Fuse posed RGB-D frames into one :class:`InstanceMap`.
+    """Fuse posed RGB-D frames into one :class:`InstanceMap` (:meth:`InstanceMap.stream`: the next frames
+    are segmented while one is integrated).
 
     Parameters
     ----------
@@ -283,7 +359,6 @@ def fuse(frames, poses, intrinsics=None, config: FusionConfig | None = None, *, 
         if len(names) != len(frames):
             raise ValueError(f"{len(names)} names for {len(frames)} frames")
     fused = InstanceMap(config, segmentation_config=segmentation_config)
-    for k, (frame, pose) in enumerate(zip(frames, poses)):
-        fused.integrate(frame, pose, intrinsics=intrinsics, depth_scale=depth_scale,
-                        name=None if names is None else names[k])
+    for _ in fused.stream(frames, poses, intrinsics=intrinsics, depth_scale=depth_scale, names=names):
+        pass
     return fused
