@@ -88,9 +88,9 @@ def run_generated(seed: int, n_frames: int, width: int, height: int, config: Fus
         start = time.process_time()
         fused.integrate(seg, scene.pose)
         fusion_cpu.append(time.process_time() - start)
-    mesh = fused.mesh()
-    truth = seq.instances_at(mesh.vertices)
-    covering = swapped_segmentation_covering(mesh.vertex_attributes["instance"][None, :], truth[None, :])
+    mesh = fused.mesh()  # None until some surface holds min_weight
+    covering = float("nan") if mesh is None else swapped_segmentation_covering(
+        mesh.vertex_attributes["instance"][None, :], seq.instances_at(mesh.vertices)[None, :])
     consistency, per_instance = id_consistency(fused, seq.instances)
     fused_ssc = [swapped_segmentation_covering(fused.labels_for(k), s.instances) for k, s in enumerate(seq.scenes)]
     fusion_times = [t["fusion"] for t in fused.timings]
@@ -103,7 +103,7 @@ def run_generated(seed: int, n_frames: int, width: int, height: int, config: Fus
             "least_consistent": {seq.names[t]: v for t, v in worst},
             "fusion_ms": 1000 * median(fusion_times), "fusion_mean_ms": 1000 * float(np.mean(fusion_times)),
             "fusion_cpu_ms": 1000 * median(fusion_cpu),
-            "segmentation_ms": 1000 * median(seg_times), "mesh_vertices": len(mesh.vertices),
+            "segmentation_ms": 1000 * median(seg_times), "mesh_vertices": 0 if mesh is None else len(mesh.vertices),
             "parts_ms": {k: 1000 * median([t[k] for t in fused.timings]) for k in PARTS},
             "parts_mean_ms": {k: 1000 * float(np.mean([t[k] for t in fused.timings])) for k in PARTS}}
 

@@ -1,17 +1,19 @@
-// The voxel work of a fused map on an Open3D VoxelBlockGrid's own buffers: the blocks a frame integrates, the
-// TSDF integration, and the look-up of the labels the frame's points meet along their rays.
+// The voxel work of a fused map, on an Open3D VoxelBlockGrid's own buffers (numpy views of its attributes):
 //
-// Integration.
-// The arithmetic is Open3D's (IntegrateCPU in t/geometry/kernel/VoxelBlockGridImpl.h, 0.17-0.20): the
-// voxel (x, y, z) of block (X, Y, Z) is at (X·r + x, Y·r + y, Z·r + z)·voxel_size; it is moved into the
-// camera and projected in float32, reads the depth of the pixel its projection falls in (truncated, not
-// rounded), and, where the depth is valid and the voxel no more than sdf_trunc behind it, takes the
-// running mean of the truncated distance min(d - z, sdf_trunc) / sdf_trunc and of the colour, weight +1.
-// One difference: Open3D finds the colour pixel by unprojecting the depth pixel and projecting it again,
-// which in the first row or column can land just outside the image and leave the colour out; here the
-// colour is the depth pixel's.
-// Open3D's CPU kernel spends ~40 ns per voxel on its generic indexers and one parallel task per voxel;
-// this one walks the blocks' voxels in buffer order, a contiguous range of blocks per thread.
+// * frame_blocks: the blocks a frame integrates, as VoxelMap.frame_blocks samples them (numpy's float32
+//   arithmetic, reproduced), duplicates removed by a bit per block of the frame's box;
+// * integrate_tsdf: the TSDF integration, Open3D's arithmetic (IntegrateCPU in Open3D's
+//   t/geometry/kernel/VoxelBlockGridImpl.h; tested against 0.20): the voxel (x, y, z) of block (X, Y, Z) is at
+//   (X·r + x, Y·r + y, Z·r + z)·voxel_size; it is moved into the camera and projected in float32, reads the
+//   depth of the pixel its projection falls in (truncated, not rounded), and, where the depth is valid and the
+//   voxel no more than sdf_trunc behind it, takes the running mean of the truncated distance
+//   min(d - z, sdf_trunc) / sdf_trunc and of the colour, weight +1. One difference: Open3D finds the colour
+//   pixel by unprojecting the depth pixel and projecting it again, which in the first row or column can land
+//   just outside the image and leave the colour out; here the colour is the depth pixel's. Open3D's CPU
+//   kernel spends ~40 ns per voxel on its generic indexers and one parallel task per voxel; this one walks
+//   the voxels block by block, a contiguous range of the blocks per thread;
+// * ray_labels: the labels a frame's points meet along their rays (VoxelMap.labels_at without corners),
+//   through the frame's dense block table.
 #include "scenecut_native.hpp"
 
 #ifdef __FAST_MATH__
@@ -29,6 +31,22 @@
 namespace scenecut {
 
 namespace {
+
+// floor(a / b) for b > 0.
+template <typename Int>
+Int floor_div(Int a, Int b) { return (a >= 0 ? a : a - (b - 1)) / b; }
+
+// x rounded to the nearest integer, halves to even (numpy's rint): adding and taking away 1.5 · 2**52 (float64,
+// |x| < 2**51) or 1.5 · 2**23 (float32, |x| < 2**22) leaves no fraction bits; a call of std::nearbyint costs
+// more than the rest of a voxel look-up.
+inline double round_even(double x) {
+  constexpr double kShift = 6755399441055744.0;
+  return (x + kShift) - kShift;
+}
+inline float round_even(float x) {
+  constexpr float kShift = 12582912.0f;
+  return (x + kShift) - kShift;
+}
 
 void integrate_range(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index, std::int64_t begin,
                      std::int64_t end, const DepthFrame& frame) {
@@ -97,20 +115,13 @@ namespace {
 // kOutside where it lies outside the table's box.
 constexpr std::int64_t kOutside = -2;
 
-// x rounded to the nearest integer, halves to even (numpy's rint), for |x| < 2**51: adding and taking away
-// 1.5 · 2**52 leaves no fraction bits; a call of std::nearbyint costs more than the rest of flat_of.
-inline double round_even(double x) {
-  constexpr double kShift = 6755399441055744.0;
-  return (x + kShift) - kShift;
-}
-
 std::int64_t flat_of(const VoxelLabels& voxels, const BlockTable& table, double x, double y, double z) {
   const int r = voxels.resolution;
   const double p[3] = {x, y, z};
   std::int64_t block[3], local[3];
   for (int a = 0; a < 3; ++a) {
     const auto v = static_cast<std::int64_t>(round_even(p[a] / voxels.voxel_size));
-    block[a] = (v >= 0 ? v : v - (r - 1)) / r - table.lo[a];
+    block[a] = floor_div<std::int64_t>(v, r) - table.lo[a];
     local[a] = v - (block[a] + table.lo[a]) * r;
     if (block[a] < 0 || block[a] >= table.dims[a]) return kOutside;
   }
@@ -149,19 +160,6 @@ void ray_labels(const VoxelLabels& voxels, const BlockTable& table, const double
   }
 }
 
-namespace {
-
-// x rounded to the nearest integer, halves to even (numpy's rint of float32), for |x| < 2**22.
-inline float round_even(float x) {
-  constexpr float kShift = 12582912.0f;  // 1.5 · 2**23
-  return (x + kShift) - kShift;
-}
-
-} // namespace
-
-// floor(a / b) for b > 0.
-inline std::int32_t floor_div(std::int32_t a, std::int32_t b) { return (a >= 0 ? a : a - (b - 1)) / b; }
-
 std::vector<std::int32_t> frame_blocks(const BlockSearch& search) {
   const int r = search.resolution, stride = search.stride;
   const float depth_max = search.depth_max;
@@ -172,7 +170,7 @@ std::vector<std::int32_t> frame_blocks(const BlockSearch& search) {
   }
   const std::int64_t rows = (search.height + stride - 1) / stride, cols = (search.width + stride - 1) / stride;
   std::vector<std::int32_t> coords;  // x, y, z of every sample's block
-  coords.reserve(static_cast<std::size_t>(rows * cols * search.n_offsets * 3));
+  coords.reserve(static_cast<std::size_t>(std::min<std::int64_t>(rows * cols * search.n_offsets * 3, 1 << 24)));
   std::int32_t lo[3] = {INT32_MAX, INT32_MAX, INT32_MAX}, hi[3] = {INT32_MIN, INT32_MIN, INT32_MIN};
   for (int row = 0; row < search.height; row += stride) {
     const float ray_y = static_cast<float>((static_cast<double>(row) - search.intrinsic[3]) / search.intrinsic[1]);
@@ -189,7 +187,7 @@ std::vector<std::int32_t> frame_blocks(const BlockSearch& search) {
           if (!(std::abs(voxel) < 4194304.0f))
             throw std::invalid_argument("the frame reaches 2**22 voxels or more from the origin (a pose or depth far out?)");
           // numpy's floor(rint(voxel) / r) in float32 is the integer floor division below 2**22
-          const std::int32_t block = floor_div(static_cast<std::int32_t>(round_even(voxel)), r);
+          const std::int32_t block = floor_div<std::int32_t>(static_cast<std::int32_t>(round_even(voxel)), r);
           lo[a] = std::min(lo[a], block);
           hi[a] = std::max(hi[a], block);
           coords.push_back(block);

@@ -217,6 +217,11 @@ def test_gil_is_released_by_every_function(name, inputs, ticks_during):
         xyz, normals, labels = (np.ascontiguousarray(np.tile(a, (4, 4) + (1,) * (a.ndim - 2))) for a in (xyz, normals, labels))
         colors = np.ones_like(normals)
         call = lambda: _native.region_moments(xyz, normals, colors, labels, N_REGIONS)  # noqa: E731
+    elif name == "frame_blocks":  # a few milliseconds per frame: 16× the pixels, every one, finer voxels
+        depth = np.ascontiguousarray(np.tile(np.nan_to_num(xyz[..., 2], nan=0.0), (4, 4)))
+        intrinsic = np.array([[4 * F, 0, 4 * CX], [0, 4 * F, 4 * CY], [0, 0, 1]])
+        offsets = np.linspace(-0.02, 0.02, 5, dtype=np.float32)
+        call = lambda: _native.frame_blocks(depth, intrinsic, np.eye(4), 0.005, 4, 1, offsets, 10.0, 1 << 26)  # noqa: E731
     elif name == "lccp_segmentation":
         call = lambda: _native.lccp_segmentation(xyz, rgb)  # noqa: E731
     else:

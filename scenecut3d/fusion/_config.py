@@ -24,7 +24,9 @@ class FusionConfig:
         Depth beyond this (metres) is neither integrated nor labelled (default 6; Open3D's 3 m
         default would cut rooms).
     min_weight : float
-        Mesh extraction keeps surface integrated with at least this weight (frames); default 2.
+        The mesh keeps surface whose voxels were integrated with more than this weight (frames; Open3D's
+        extraction threshold is strict), the instances' voxel counts and boxes the voxels with at least this
+        weight; default 2.
     label_stride : int
         Every ``label_stride``-th pixel in both directions is looked up in the map and votes for
         its segment's instance (default 2: a quarter of the pixels).

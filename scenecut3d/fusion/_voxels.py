@@ -28,7 +28,7 @@ _AUTO_CAPACITY_FRAMES = 3
 _THREADS = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 #: Largest box (in blocks) of a frame's block table (int32 entries: 32 MB); a larger frame keeps the hash map.
 _MAX_TABLE = 1 << 23
-#: Largest box (in blocks) :meth:`VoxelMap.frame_blocks` removes duplicates in by marking (bytes: 64 MB).
+#: Largest box (in blocks) :meth:`VoxelMap.frame_blocks` removes duplicates in by marking (a bit per block: 8 MB).
 _MAX_MARK = 1 << 26
 
 
@@ -54,7 +54,7 @@ class VoxelMap:
         import open3d as o3d
         import open3d.core as o3c
 
-        self.o3d, self.o3c = o3d, o3c
+        self.o3c = o3c
         self.voxel = voxel_size
         self.sdf_trunc = sdf_trunc
         self.margin = sdf_trunc / 2 if block_margin is None else block_margin
@@ -307,7 +307,8 @@ class VoxelMap:
         return voxels * self.voxel, labels[block, local]
 
     def mesh(self, min_weight: float):
-        """The TSDF's zero level set as an ``open3d.t.geometry.TriangleMesh`` (None when empty)."""
+        """The TSDF's zero level set where the weight exceeds ``min_weight``, an ``open3d.t.geometry.TriangleMesh``
+        (None when empty)."""
         if self.hashmap.size() == 0:
             return None
         mesh = self.grid.extract_triangle_mesh(weight_threshold=min_weight)
