@@ -44,11 +44,11 @@ std::string shape_str(const py::array& a) {
   return s.str();
 }
 
-// `obj` as a C-contiguous array of dtype T with the given shape (-1: any extent). Raises
-// TypeError if it is not a numpy array of dtype T, ValueError if the shape differs.
+// `obj` as a numpy array of dtype T with the given shape (-1: any extent). Raises TypeError if it is not a
+// numpy array of dtype T, ValueError if the shape differs.
 template <typename T>
-py::array_t<T, py::array::c_style> require(const py::object& obj, const char* name,
-                                          const std::vector<py::ssize_t>& shape, const char* shape_text) {
+py::array checked(const py::object& obj, const char* name, const std::vector<py::ssize_t>& shape,
+                  const char* shape_text) {
   const std::string dtype_name = py::str(py::dtype::of<T>()).cast<std::string>();
   if (!py::isinstance<py::array>(obj))
     throw py::type_error(std::string(name) + " must be a numpy " + dtype_name + " array of shape " + shape_text +
@@ -61,6 +61,14 @@ py::array_t<T, py::array::c_style> require(const py::object& obj, const char* na
   for (std::size_t i = 0; ok && i < shape.size(); ++i) ok = shape[i] < 0 || a.shape(i) == shape[i];
   if (!ok)
     throw py::value_error(std::string(name) + " must have shape " + shape_text + ", got " + shape_str(a));
+  return a;
+}
+
+// `obj` as a C-contiguous array of dtype T with the given shape (checked()).
+template <typename T>
+py::array_t<T, py::array::c_style> require(const py::object& obj, const char* name,
+                                          const std::vector<py::ssize_t>& shape, const char* shape_text) {
+  py::array a = checked<T>(obj, name, shape, shape_text);
   // Before any copy: a broadcast view can describe far more pixels than memory holds.
   if (a.ndim() >= 2 && static_cast<std::int64_t>(a.shape(0)) * a.shape(1) > kMaxPixels)
     throw py::value_error(std::string(name) + " has " + std::to_string(a.shape(0) * a.shape(1)) + " pixels; at most " +
@@ -69,6 +77,17 @@ py::array_t<T, py::array::c_style> require(const py::object& obj, const char* na
   auto contiguous = py::array_t<T, py::array::c_style>::ensure(a);
   if (!contiguous) throw std::runtime_error(std::string("cannot make a C-contiguous copy of ") + name);
   return contiguous;
+}
+
+// `obj` as an array the caller writes into (checked()): C-contiguous and writable, never a copy, whose
+// writes would be lost.
+template <typename T>
+py::array_t<T, py::array::c_style> require_buffer(const py::object& obj, const char* name,
+                                                 const std::vector<py::ssize_t>& shape, const char* shape_text) {
+  py::array a = checked<T>(obj, name, shape, shape_text);
+  if (!(a.flags() & py::array::c_style) || !a.writeable())
+    throw py::value_error(std::string(name) + " must be a writable C-contiguous array (it is written in place)");
+  return py::reinterpret_borrow<py::array_t<T, py::array::c_style>>(a);
 }
 
 struct ImageSize {
@@ -510,26 +529,6 @@ py::dict mean_pb_hierarchy_of_maps(const py::object& strength_obj, const py::obj
   result["altitudes"] = to_array(h.altitudes);
   put_rag(result, h.rag);
   return result;
-}
-
-// `obj` as an array of dtype T that the caller writes into: C-contiguous and writable (never a copy, whose
-// writes would be lost), with the given shape (-1: any extent).
-template <typename T>
-py::array_t<T, py::array::c_style> require_buffer(const py::object& obj, const char* name,
-                                                 const std::vector<py::ssize_t>& shape, const char* shape_text) {
-  const std::string dtype_name = py::str(py::dtype::of<T>()).cast<std::string>();
-  if (!py::isinstance<py::array>(obj))
-    throw py::type_error(std::string(name) + " must be a numpy " + dtype_name + " array of shape " + shape_text +
-                         ", got " + std::string(py::str(py::type::of(obj).attr("__name__"))));
-  py::array a = py::reinterpret_borrow<py::array>(obj);
-  if (!a.dtype().equal(py::dtype::of<T>()))
-    throw py::type_error(std::string(name) + " must have dtype " + dtype_name + ", got " + std::string(py::str(a.dtype())));
-  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
-  for (std::size_t i = 0; ok && i < shape.size(); ++i) ok = shape[i] < 0 || a.shape(i) == shape[i];
-  if (!ok) throw py::value_error(std::string(name) + " must have shape " + shape_text + ", got " + shape_str(a));
-  if (!(a.flags() & py::array::c_style) || !a.writeable())
-    throw py::value_error(std::string(name) + " must be a writable C-contiguous array (it is written in place)");
-  return py::reinterpret_borrow<py::array_t<T, py::array::c_style>>(a);
 }
 
 void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, const py::object& color_obj,
