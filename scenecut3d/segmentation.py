@@ -21,6 +21,7 @@ from .boundary import BoundaryMap
 from .config import SceneCutConfig
 from .energies import NodeScores, flat_enough, large_enough_plane, visible_area
 from .frame import Frame
+from .geometry import RegionMoments
 from .hierarchy import Hierarchy
 from .labels import tint_labels
 from .sensor import axial_noise
@@ -663,7 +664,8 @@ def _contour_pairs(contours: _Contours, group_id: np.ndarray, n_groups: int):
 
 
 def _plane_continuations(frame: Frame, normals: np.ndarray, contours: _Contours, group_of_leaf: np.ndarray,
-                         leaf_labels: np.ndarray, planes: np.ndarray, is_plane: np.ndarray, config: SceneCutConfig) -> np.ndarray:
+                         leaf_labels: np.ndarray, moments: RegionMoments, planes: np.ndarray, is_plane: np.ndarray,
+                         config: SceneCutConfig) -> np.ndarray:
     """(G,) the group whose segment each group's pixels join: its own, or the plane it continues.
 
     An object group, or a plane group smaller than its neighbour, continues a plane group it borders
@@ -673,8 +675,11 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, contours: _Contours,
     ``_CONTINUOUS_STEP`` of the depth) and, on every second row and column, ``_ALIGNED_SHARE`` of
     the object's points have a normal within ``config.duplicate_plane_angle`` of the plane's or lie
     within ``_ON_PLANE_SIGMAS`` σ of it, σ = ``sqrt(σd² + noise(z)²)`` as in Eq. 8's distance term:
-    the same surface, cut off the plane's fit by the sensor's low-frequency depth error. A thing on the
-    surface keeps its own segment: its outline is a strong contour, or a depth step.
+    the same surface, cut off the plane's fit by the sensor's low-frequency depth error. A plane
+    group also continues a plane when the union of their points (``moments``, with every group already
+    joined to it) is itself flat enough for a plane (:func:`~scenecut3d.energies.flat_enough`): pieces
+    of a far wall whose fits the sensor's quantisation tilts apart. A thing on the surface keeps its
+    own segment: its outline is a strong contour, or a depth step.
     """
     n_groups = len(is_plane)
     target = np.arange(n_groups)
@@ -716,13 +721,20 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, contours: _Contours,
     with_point = np.isfinite(sampled_points).all(axis=1)
     points = np.maximum(np.bincount(sampled_group, weights=with_point, minlength=n_groups), 1)
     same_surface = share / points[:, None] >= _ALIGNED_SHARE
+
+    def flat_union(g, plane):
+        members = np.flatnonzero((target == plane) | (np.arange(n_groups) == g))
+        union = moments.take(members).sum_groups(np.zeros(len(members), np.int64), 1)
+        return bool(flat_enough(union, union.fit_planes()[2], config)[0])
+
     changed = True
     while changed:  # an object joined to a plane lets the objects beyond it join too
         changed = False
         for g, h in zip(np.concatenate([first, second]), np.concatenate([second, first])):
             plane = target[h]
             if (target[g] == g and movable[g] and is_plane[plane] and plane != g
-                    and (not is_plane[g] or size[g] < size[plane]) and same_surface[g, column[plane]]):
+                    and (not is_plane[g] or size[g] < size[plane])
+                    and (same_surface[g, column[plane]] or (is_plane[g] and flat_union(g, plane)))):
                 target[g] = plane
                 changed = True
     return target
@@ -767,6 +779,18 @@ def _convex_unions(contours: _Contours, target: np.ndarray, is_plane: np.ndarray
     return leader[component[target]]
 
 
+def _refit_joined_planes(moments: RegionMoments, target: np.ndarray, is_plane: np.ndarray, normals: np.ndarray,
+                         offsets: np.ndarray) -> None:
+    """In place: a plane group that took in other plane groups (``target``) gets the plane fitted on
+    the points of all of them (the objects it took in stay out of the fit)."""
+    joined = is_plane & (target != np.arange(len(target)))
+    if not joined.any():
+        return
+    refit = np.unique(target[joined])
+    plane_of_group = np.where(is_plane & np.isin(target, refit), np.searchsorted(refit, target), -1)
+    normals[refit], offsets[refit], _ = moments.sum_groups(plane_of_group, len(refit)).fit_planes()
+
+
 def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryMap, hierarchy: Hierarchy,
                           scores: NodeScores, cut: Cut, config: SceneCutConfig | None = None,
                           timings: dict | None = None) -> Segmentation:
@@ -777,7 +801,8 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     small or not flat enough for a plane (:func:`~scenecut3d.energies.large_enough_plane`,
     :func:`~scenecut3d.energies.flat_enough`, as for the candidates) is reported as an object. An
     object, or a smaller plane, that continues a plane across a weak contour joins it
-    (:func:`_plane_continuations`; the plane keeps the equation fitted on its own points); objects
+    (:func:`_plane_continuations`; the plane keeps the equation fitted on its own points, or on those
+    of all the planes it took in); objects
     that meet in a convex, depth-continuous connection across a contour more likely no boundary
     than one are one object (:func:`_convex_unions`). A selected node without a single valid point
     (a region the sensor saw no depth in) is no segment: each of its pixels joins the segment of
@@ -800,9 +825,10 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     node_group[nodes] = group_of_node
     group_of_leaf = node_group[cut.leaf_node]
     contours = _group_contours(frame, normals, hierarchy, group_of_leaf)
-    target = _plane_continuations(frame, normals, contours, group_of_leaf, hierarchy.leaf_labels,
+    target = _plane_continuations(frame, normals, contours, group_of_leaf, hierarchy.leaf_labels, group_moments,
                                   np.concatenate([group_normals, group_offsets[:, None]], axis=1), is_plane, config)
     target = _convex_unions(contours, target, is_plane, group_moments.count)
+    _refit_joined_planes(group_moments, target, is_plane, group_normals, group_offsets)
     group_of_node = target[group_of_node]
     group_pixels = np.bincount(target, weights=own_pixels, minlength=n_groups)  # after the joins
     order = np.lexsort((-group_pixels, ~is_plane))

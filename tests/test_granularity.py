@@ -186,11 +186,13 @@ def test_flat_enough_follows_the_sensor_noise_at_the_surface_depth():
 
 # -- a surface continued across a weak contour ----------------------------------------------------
 
-def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False):
+def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False, bend=0.00001, tilt=0.0):
     """A table whose far rows bend away from its plane (as a depth camera's low-frequency error
-    bends them), split from it by a contour of ``line_strength``, with a 2 cm book on it."""
+    bends them: ``bend`` × rows² m), split from it by a contour of ``line_strength``, with a 2 cm
+    book on it; ``tilt`` (degrees) turns the table's fitted plane about the image's x axis, and the
+    far end's the other way, as a far surface's quantised depth tilts the fits of its pieces apart."""
     from scenecut3d.boundary import BoundaryMap
-    from scenecut3d.geometry import estimate_normals
+    from scenecut3d.geometry import estimate_normals, region_moments
     from scenecut3d.hierarchy import build_hierarchy
     from scenecut3d.segmentation import _group_contours, _plane_continuations
 
@@ -198,7 +200,7 @@ def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False):
     v = np.arange(h, dtype=np.float32)[:, None] * np.ones((1, w), np.float32)
     depth = 1 / (0.6 + 0.004 * v)  # a plane: inverse depth linear in the row; 1.67 m at the top, 0.93 m at the bottom
     far = v < 60
-    depth[far] -= 0.00001 * (60 - v[far]) ** 2 + step  # 3.6 cm off the plane at the top row
+    depth[far] -= bend * (60 - v[far]) ** 2 + step  # by default 3.6 cm off the plane at the top row
     book = np.zeros((h, w), bool)
     book[80:100, 60:100] = True
     depth[book] -= 0.02
@@ -223,14 +225,20 @@ def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False):
     x = frame.xyz[table].astype(np.float64)
     normal = np.linalg.svd(x - x.mean(axis=0))[2][2]
     normal *= -np.sign(normal @ x.mean(axis=0))  # toward the camera
+    def turned(n, degrees):
+        a = np.deg2rad(degrees)
+        return np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]]) @ n
+
+    normal = turned(normal, tilt)
     planes = np.array([[*normal, -normal @ x.mean(axis=0)], [np.nan] * 4, [np.nan] * 4])
     if far_is_plane:  # the far end as a plane of its own, fitted on its points
         y = frame.xyz[hierarchy.leaf_labels == region["far"]].astype(np.float64)
         far_normal = np.linalg.svd(y - y.mean(axis=0))[2][2]
-        far_normal *= -np.sign(far_normal @ y.mean(axis=0))
+        far_normal = turned(far_normal * -np.sign(far_normal @ y.mean(axis=0)), -tilt)
         planes[1] = [*far_normal, -far_normal @ y.mean(axis=0)]
     contours = _group_contours(frame, normals, hierarchy, group_of_leaf)
-    return _plane_continuations(frame, normals, contours, group_of_leaf, hierarchy.leaf_labels, planes,
+    moments = region_moments(frame, normals, np.zeros((h, w, 3), np.float32), group_of_leaf[hierarchy.leaf_labels], 3)
+    return _plane_continuations(frame, normals, contours, group_of_leaf, hierarchy.leaf_labels, moments, planes,
                                 np.array([True, far_is_plane, False]), SceneCutConfig())
 
 
@@ -247,6 +255,38 @@ def test_a_table_top_cut_in_two_planes_by_a_weak_contour_is_one_plane():
     target = _continuation_case(far_is_plane=True)
     assert target[0] == target[1] and target[2] == 2  # the smaller plane joins the larger; the book stays
     np.testing.assert_array_equal(_continuation_case(line_strength=0.8, far_is_plane=True), [0, 1, 2])
+
+
+def test_two_planes_whose_union_is_flat_are_one_plane_however_their_fits_tilt_apart():
+    # the table's fit turned 15°: the far end's points and normals no longer lie on it, their union still is flat
+    target = _continuation_case(far_is_plane=True, tilt=15.0)
+    assert target[0] == target[1] and target[2] == 2
+    # far rows curving 1 m toward the camera (another surface): their union is no plane
+    np.testing.assert_array_equal(_continuation_case(far_is_plane=True, tilt=15.0, bend=0.0003), [0, 1, 2])
+    np.testing.assert_array_equal(_continuation_case(far_is_plane=True, tilt=15.0, line_strength=0.8), [0, 1, 2])
+
+
+def test_a_plane_that_took_in_planes_is_refitted_on_all_of_them_and_not_on_objects():
+    from scenecut3d.geometry import region_moments
+    from scenecut3d.segmentation import _refit_joined_planes
+
+    # the plane z = 2 in three pieces (groups 0-2), a box 30 cm in front (group 3) joined to it as well
+    depth = np.full((120, 160), 2.0, dtype=np.float32)
+    labels = np.zeros((120, 160), dtype=np.int32)
+    labels[:, 60:110], labels[:, 110:], labels[40:60, 20:40] = 1, 2, 3
+    depth[40:60, 20:40] = 1.7
+    frame, moments = _frame_with_regions(depth, labels)
+    normals = np.tile([[0.3, 0.0, -0.95]], (4, 1)) / np.linalg.norm([0.3, 0.0, -0.95])  # pieces' tilted fits
+    offsets = np.full(4, 2.0)
+    target, is_plane = np.array([0, 0, 0, 0]), np.array([True, True, True, False])
+    _refit_joined_planes(moments, target, is_plane, normals, offsets)
+    np.testing.assert_allclose(normals[0], [0, 0, -1], atol=1e-6)  # the box left out: exactly z = 2
+    assert offsets[0] == pytest.approx(2.0, abs=1e-6)
+    assert np.allclose(normals[1:], normals[1])  # only the plane that took the others in changes
+    # nothing joined: nothing refitted
+    before = normals.copy()
+    _refit_joined_planes(moments, np.arange(4), is_plane, normals, offsets)
+    np.testing.assert_array_equal(normals, before)
 
 
 # -- parts of one object joined by a convex connection ---------------------------------------------
