@@ -225,6 +225,7 @@ def _continuation_case(line_strength=0.1, step=0.0, far_is_plane=False, bend=0.0
     x = frame.xyz[table].astype(np.float64)
     normal = np.linalg.svd(x - x.mean(axis=0))[2][2]
     normal *= -np.sign(normal @ x.mean(axis=0))  # toward the camera
+
     def turned(n, degrees):
         a = np.deg2rad(degrees)
         return np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]]) @ n
