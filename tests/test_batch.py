@@ -401,9 +401,15 @@ def test_a_signalled_batch_ends_its_workers_writes_its_summary_and_resumes(tmp_p
     for name in names:
         write_scene(small_scene, tmp_path / "data", name)
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "scenecut3d.cli", "batch", str(tmp_path / "data"), "-o", str(out),
-                             "--workers", "2", "--boundary-model", "geometric"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, start_new_session=True)
+    # A child inherits an ignored SIGINT (the tests run as a shell's background job, or under nohup), and the
+    # batch then rightly leaves it ignored: start the child with the default disposition instead.
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "scenecut3d.cli", "batch", str(tmp_path / "data"), "-o", str(out),
+                                 "--workers", "2", "--boundary-model", "geometric"], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     try:
         deadline = time.monotonic() + 120
         # three frames written: the first one's result has reached the batch's process by then
