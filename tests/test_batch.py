@@ -409,7 +409,8 @@ def test_a_signalled_batch_ends_its_workers_writes_its_summary_and_resumes(tmp_p
                                  "--workers", "2", "--boundary-model", "geometric"], stdout=subprocess.DEVNULL,
                                 stderr=subprocess.PIPE, start_new_session=True)
     finally:
-        signal.signal(signal.SIGINT, inherited)
+        if inherited is not None:  # None: a handler installed outside Python, which stays replaced
+            signal.signal(signal.SIGINT, inherited)
     try:
         deadline = time.monotonic() + 120
         # three frames written: the first one's result has reached the batch's process by then
