@@ -126,37 +126,56 @@ std::int64_t flat_of(const VoxelLabels& voxels, const BlockTable& table, double 
     if (block[a] < 0 || block[a] >= table.dims[a]) return kOutside;
   }
   const std::int32_t index = table.index[(block[0] * table.dims[1] + block[1]) * table.dims[2] + block[2]];
-  if (index < 0) return -1;
   if (index >= voxels.capacity)
     throw std::invalid_argument("the block table holds buffer index " + std::to_string(index) +
                                 ", beyond the grid's capacity " + std::to_string(voxels.capacity));
-  return static_cast<std::int64_t>(index) * r * r * r + (local[2] * r + local[1]) * r + local[0];
+  const std::int64_t flat = static_cast<std::int64_t>(index) * r * r * r + (local[2] * r + local[1]) * r + local[0];
+  return index < 0 ? -1 : flat;
 }
 
-// The voxel's label, 0 if it has none or no support left (VoxelMap.labels_at's reading).
-std::int32_t label_of(const VoxelLabels& voxels, std::int64_t flat) {
-  return flat >= 0 && voxels.votes[flat] > 0 ? voxels.label[flat] : 0;
+// The label a read of the voxel at `flat` answers: -1 outside the table's box, else the voxel's label, 0 if it is
+// unallocated or has none or no support left (VoxelMap.labels_at's reading). Without branches on the data: a
+// mispredicted branch discards the reads the core had started for the points after it.
+std::int32_t answer_of(const VoxelLabels& voxels, std::int64_t flat) {
+  const std::int64_t at = flat >= 0 ? flat : 0;
+  const std::int32_t votes = voxels.votes[at], label = voxels.label[at];
+  return flat == kOutside ? -1 : (flat >= 0 && votes > 0 ? label : 0);
 }
 
 } // namespace
 
 void ray_labels(const VoxelLabels& voxels, const BlockTable& table, const double* points, const double* rays,
                 std::int64_t n, int reach, std::int64_t* flat_out, std::int32_t* label_out) {
+  // one pass per distance along the rays (0, then ±1, ±2, ... ±reach, in front before behind) over the points
+  // still unanswered: an allocated voxel without a label reads on along its ray; the first answer stands
+  std::vector<std::int64_t> open;
   for (std::int64_t i = 0; i < n; ++i) {
     const double* p = points + 3 * i;
-    const double* ray = rays + 3 * i;
-    const std::int64_t flat = flat_of(voxels, table, p[0], p[1], p[2]);
-    flat_out[i] = flat;
-    std::int32_t label = flat == kOutside ? -1 : label_of(voxels, flat);
-    // an allocated voxel without a label: the voxels along the ray, nearest first, in front before behind
-    for (int s = 1; flat >= 0 && label == 0 && s <= reach; ++s) {
-      for (int sign = 1; sign >= -1 && label == 0; sign -= 2) {
-        const double step = static_cast<double>(sign * s) * voxels.voxel_size;
-        const std::int64_t along = flat_of(voxels, table, p[0] + step * ray[0], p[1] + step * ray[1], p[2] + step * ray[2]);
-        label = along == kOutside ? -1 : label_of(voxels, along);
+    flat_out[i] = flat_of(voxels, table, p[0], p[1], p[2]);
+  }
+  for (std::int64_t i = 0; i < n; ++i) label_out[i] = answer_of(voxels, flat_out[i]);
+  if (reach > 0)
+    for (std::int64_t i = 0; i < n; ++i)
+      if (flat_out[i] >= 0 && label_out[i] == 0) open.push_back(i);
+  std::vector<std::int64_t> along;
+  for (int s = 1; !open.empty() && s <= reach; ++s) {
+    for (int sign = 1; sign >= -1 && !open.empty(); sign -= 2) {
+      const double step = static_cast<double>(sign * s) * voxels.voxel_size;
+      along.resize(open.size());
+      for (std::size_t j = 0; j < open.size(); ++j) {  // the voxels first, then their reads: these overlap
+        const double* p = points + 3 * open[j];
+        const double* ray = rays + 3 * open[j];
+        along[j] = flat_of(voxels, table, p[0] + step * ray[0], p[1] + step * ray[1], p[2] + step * ray[2]);
       }
+      std::size_t still = 0;
+      for (std::size_t j = 0; j < open.size(); ++j) {
+        const std::int32_t label = answer_of(voxels, along[j]);
+        label_out[open[j]] = label;
+        open[still] = open[j];  // kept while unanswered, without a branch
+        still += label == 0;
+      }
+      open.resize(still);
     }
-    label_out[i] = label;
   }
 }
 

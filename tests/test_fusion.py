@@ -313,6 +313,70 @@ def test_a_frames_block_table_answers_as_the_hash_map(seq):
     assert (labels > 0).mean() > 0.5 and ((own == 0) & (labels > 0)).sum() > 20  # some found along the rays
 
 
+@pytest.mark.parametrize("with_table", [True, False])
+def test_blocks_allocated_hidden_stay_out_of_look_ups_until_revealed(seq, with_table, monkeypatch):
+    """The look-up of a frame reads the map as it was before the frame's blocks were allocated (the TSDF is
+    integrated into them meanwhile), through the frame's table or, when its box is too large, the hash map."""
+    from scenecut3d.fusion import _voxels
+
+    fused = fuse_oracle(seq)
+    voxels = fused._voxels
+    far = seq.poses[1].copy()
+    far[:3, 3] += [0.5, 0.0, 0.5]  # a view that reaches surface the map has no blocks for yet
+    frame = seq.scenes[1].frame()
+    depth = np.nan_to_num(frame.depth, nan=0.0)
+    blocks = voxels.frame_blocks(depth, frame.intrinsics.matrix, far)
+    if not with_table:
+        monkeypatch.setattr(_voxels, "_MAX_TABLE", 0)
+    voxels.begin_frame(blocks, reach=3)
+    assert (voxels._table is not None) == with_table
+    before = voxels._find(blocks)
+    new = before < 0
+    assert new.sum() > 10 and (~new).sum() > 10
+    index = voxels.allocate(blocks, hidden=True)
+    assert (index >= 0).all() and voxels.block_count() == len(voxels._keys)
+    np.testing.assert_array_equal(voxels._find(blocks), before)  # the new blocks still look unallocated
+    np.testing.assert_array_equal(voxels._find(blocks[~new]), index[~new])
+    voxels.reveal()
+    np.testing.assert_array_equal(voxels._find(blocks), index)
+    voxels.end_frame()
+    np.testing.assert_array_equal(voxels._find(blocks), index)
+    assert_block_list_is_the_hash_maps(voxels)
+
+
+def test_segment_moments_are_each_segments_own():
+    from scenecut3d.fusion._associate import _SegmentMoments
+
+    rng = np.random.default_rng(3)
+    k = 6
+    index = rng.choice([0, 1, 3, 5], size=500)  # segments 2 and 4 have no points
+    points = rng.normal(size=(500, 3)) * [1.0, 2.0, 0.5] + [3.0, -1.0, 4.0]
+    moments = _SegmentMoments(index, points, k)
+    for r in range(k):
+        own = points[index == r]
+        assert moments.n[r] == len(own)
+        np.testing.assert_allclose(moments.s[r], own.sum(axis=0), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(moments.ss[r], own.T @ own, rtol=1e-12, atol=1e-12)
+        if len(own):
+            np.testing.assert_array_equal(moments.lo[r], own.min(axis=0))
+            np.testing.assert_array_equal(moments.hi[r], own.max(axis=0))
+        else:
+            assert np.isinf(moments.lo[r]).all() and np.isinf(moments.hi[r]).all()
+    empty = _SegmentMoments(np.zeros(0, np.int64), np.zeros((0, 3)), 2)
+    assert empty.n.tolist() == [0, 0] and not empty.s.any()
+
+
+def test_frame_points_to_the_world():
+    from scenecut3d.fusion._map import _to_world
+
+    rng = np.random.default_rng(4)
+    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    points = rng.normal(size=(1000, 3)).astype(np.float32)
+    world = _to_world(points, rotation, np.array([1.0, -2.0, 0.5]))
+    assert world.dtype == np.float64
+    np.testing.assert_allclose(world, points.astype(np.float64) @ rotation.T + [1.0, -2.0, 0.5], rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("resolution", [2, 8, 16])
 def test_block_resolution(seq, resolution):
     fused = fuse_oracle(seq, config=CONFIG.replace(block_resolution=resolution))

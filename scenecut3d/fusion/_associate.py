@@ -114,6 +114,32 @@ class FrameSegments:
     viewpoint: np.ndarray  # (3,) camera centre
 
 
+class _SegmentMoments:
+    """Per segment of a frame: point count ``n`` (K,), sum ``s`` (K, 3), sum of outer products ``ss`` (K, 3, 3)
+    and box ``lo``, ``hi`` (K, 3; ±inf for a segment without points) of its looked-up world points.
+
+    The points are sorted by segment once and every sum is a segmented reduction (``np.add.reduceat``) of a
+    coordinate column, not a gather and a product per segment.
+    """
+
+    def __init__(self, index: np.ndarray, points: np.ndarray, k: int):
+        self.n = np.bincount(index, minlength=k)
+        self.s, self.ss = np.zeros((k, 3)), np.zeros((k, 3, 3))
+        self.lo, self.hi = np.full((k, 3), np.inf), np.full((k, 3), -np.inf)
+        has = np.flatnonzero(self.n)
+        if not len(has):
+            return
+        by_segment = np.take(points, np.argsort(index, kind="stable"), axis=0)
+        columns = [by_segment[:, a] for a in range(3)]
+        starts = (np.cumsum(self.n) - self.n)[has]
+        for a in range(3):
+            self.s[has, a] = np.add.reduceat(columns[a], starts)
+            self.lo[has, a] = np.minimum.reduceat(columns[a], starts)
+            self.hi[has, a] = np.maximum.reduceat(columns[a], starts)
+            for b in range(a, 3):
+                self.ss[has, a, b] = self.ss[has, b, a] = np.add.reduceat(columns[a] * columns[b], starts)
+
+
 def coplanar(p: np.ndarray, centre_p: np.ndarray, q: np.ndarray, centre_q: np.ndarray, max_angle_deg: float,
              max_distance: float) -> bool:
     """Whether planes ``p`` and ``q`` (n, d) agree: normals within ``max_angle_deg`` (either sign) and each
@@ -163,11 +189,12 @@ class Registry:
         """
         cfg = self.config
         k = len(seg.ids)
-        n_s = np.bincount(seg.index, minlength=k)
-        centres = np.zeros((k, 3))
-        for axis in range(3):
-            centres[:, axis] = np.bincount(seg.index, weights=seg.points[:, axis], minlength=k) / np.maximum(n_s, 1)
-        present, column = np.unique(map_labels, return_inverse=True)
+        moments = _SegmentMoments(seg.index, seg.points, k)
+        n_s = moments.n
+        centres = moments.s / np.maximum(n_s, 1)[:, None]
+        # the instances met and each point's column among them (np.unique's, without its sort)
+        met = np.bincount(map_labels) > 0
+        present, column = np.flatnonzero(met), (np.cumsum(met) - 1)[map_labels]
         m = len(present)
         inter = np.bincount(seg.index * m + column, minlength=k * m).reshape(k, m)
         n_m = inter.sum(axis=0)
@@ -207,34 +234,28 @@ class Registry:
             if not assigned[r]:
                 assigned[r] = self._new(seg.viewpoint)
 
-        self._record(frame_index, seg, assigned, n_s)
+        self._record(frame_index, seg.kinds, assigned, moments)
         self._evidence(seg, assigned, present, inter, n_m, flat_in)
         return assigned
 
-    def _record(self, frame_index, seg, assigned, n_s) -> None:
-        # the points by segment, each segment's in their original order (one stable sort, not a mask per segment)
-        order = np.argsort(seg.index, kind="stable")
-        ends = np.cumsum(n_s)
+    def _record(self, frame_index: int, kinds: list, assigned: np.ndarray, moments: "_SegmentMoments") -> None:
         for r, gid in enumerate(assigned):
             if not gid:
                 continue
             record = self.records[int(gid)]
             record.frames.add(frame_index)
-            pts = seg.points[order[ends[r] - n_s[r]:ends[r]]]
-            total, outer = pts.sum(axis=0), pts.T @ pts
-            record.all_n += len(pts)
+            n, total, outer = float(moments.n[r]), moments.s[r], moments.ss[r]
+            record.all_n += n
             record.all_s = record.all_s + total
             record.all_ss = record.all_ss + outer
-            if seg.kinds[r] == "plane":
-                record.plane_points += n_s[r]
-                record.n += len(pts)
+            if kinds[r] == "plane":
+                record.plane_points += moments.n[r]
+                record.n += n
                 record.s = record.s + total
                 record.ss = record.ss + outer
-                if len(pts):  # per column: numpy's reductions over the short axis of an (n, 3) array are slow
-                    record.lo = np.minimum(record.lo, [pts[:, a].min() for a in range(3)])
-                    record.hi = np.maximum(record.hi, [pts[:, a].max() for a in range(3)])
+                record.lo, record.hi = np.minimum(record.lo, moments.lo[r]), np.maximum(record.hi, moments.hi[r])
             else:
-                record.object_points += n_s[r]
+                record.object_points += moments.n[r]
 
     def _evidence(self, seg, assigned, present, inter, n_m, flat_in) -> None:
         cfg = self.config

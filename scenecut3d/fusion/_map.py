@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -43,8 +44,9 @@ class InstanceMap:
         Per integrated frame, seconds: ``"segmentation"`` (0 for a given Segmentation; in :meth:`stream`, on
         its thread, beside other frames' work),
         ``"fusion"`` (everything else) and its parts: ``"blocks"`` (the frame's blocks and their table),
-        ``"lookup"`` (the map at the frame's points), ``"tsdf"`` (the TSDF integration), ``"associate"``,
-        ``"vote"``.
+        ``"lookup"`` (the map at the frame's points), ``"allocate"`` (the blocks the map lacked), ``"associate"``,
+        ``"vote"``, and ``"tsdf"``: the TSDF integration, on a thread of its own beside the association and
+        votes (``"fusion"`` counts it only where it outlasts them).
 
     Examples
     --------
@@ -204,7 +206,7 @@ class InstanceMap:
         xyz_s = frame.xyz[::stride, ::stride].reshape(-1, 3)
         with np.errstate(invalid="ignore"):
             usable = (labels_s > 0) & (xyz_s[:, 2] <= cfg.depth_max)  # NaN (invalid) compares False
-        world = xyz_s[usable].astype(np.float64) @ rotation.T + translation
+        world = _to_world(xyz_s[usable], rotation, translation)
         seg_of_point = labels_s[usable]
         lap = time.perf_counter()
         depth = np.nan_to_num(frame.depth, nan=0.0)
@@ -213,44 +215,51 @@ class InstanceMap:
         self._voxels.begin_frame(blocks, reach)  # the frame's block look-ups from a table, not the hash map
         t_blocks = time.perf_counter() - lap
         try:
-            # the map as it was before this frame, at the frame's surface points
             lap = time.perf_counter()
-            rays = world - translation
-            rays /= np.sqrt(rays[:, 0] ** 2 + rays[:, 1] ** 2 + rays[:, 2] ** 2)[:, None]  # np.linalg.norm, faster
-            flat, before = self._voxels.ray_labels(world, rays, reach)
-            before = self._registry.resolve(before)
-            t_lookup = time.perf_counter() - lap
+            # the blocks the map lacked, kept from the look-up until it has read the map as it was before this frame
+            index_of_blocks = self._voxels.allocate(blocks, hidden=True)
+            tsdf_update = self._voxels.tsdf_update(blocks, index_of_blocks, depth, frame.color,
+                                                   frame.intrinsics.matrix, pose)
+            t_allocate = time.perf_counter() - lap
+            # the TSDF integrates on a thread of its own while the instance field is worked out here
+            with ThreadPoolExecutor(max_workers=1) as pool:  # leaving it waits for the integration, even on an error
+                tsdf = pool.submit(_timed, tsdf_update)
 
-            lap = time.perf_counter()
-            capacity = self._voxels.hashmap.capacity()
-            self._voxels.integrate(blocks, depth, frame.color, frame.intrinsics.matrix, pose)
-            t_tsdf = time.perf_counter() - lap
+                # the map as it was before this frame, at the frame's surface points
+                lap = time.perf_counter()
+                rays = world - translation
+                rays /= np.sqrt(rays[:, 0] ** 2 + rays[:, 1] ** 2 + rays[:, 2] ** 2)[:, None]  # np.linalg.norm, faster
+                flat, before = self._voxels.ray_labels(world, rays, reach)
+                before = self._registry.resolve(before)
+                self._voxels.reveal()
+                t_lookup = time.perf_counter() - lap
 
-            lap = time.perf_counter()
-            ids = np.array([s.id for s in seg.segments], np.int64)
-            lut_index = np.full(int(max(ids.max(initial=0), seg.labels.max(initial=0))) + 1, -1, np.int64)
-            lut_index[ids] = np.arange(len(ids))
-            point_segment = lut_index[seg_of_point]
-            keep = point_segment >= 0
-            planes = []
-            for s in seg.segments:
-                if s.kind == "plane" and s.plane is not None:
-                    normal = rotation @ s.plane[:3]
-                    planes.append(np.array([*normal, s.plane[3] - normal @ translation]))
-                else:
-                    planes.append(None)
-            segments = FrameSegments(ids, [s.kind for s in seg.segments], planes, point_segment[keep], world[keep],
-                                     translation.copy())
-            assigned = self._registry.associate(index, segments, before[keep])
-            t_associate = time.perf_counter() - lap
+                lap = time.perf_counter()
+                ids = np.array([s.id for s in seg.segments], np.int64)
+                lut_index = np.full(int(max(ids.max(initial=0), seg.labels.max(initial=0))) + 1, -1, np.int64)
+                lut_index[ids] = np.arange(len(ids))
+                point_segment = lut_index[seg_of_point]
+                keep = point_segment >= 0
+                kept_points = world[keep]
+                planes = []
+                for s in seg.segments:
+                    if s.kind == "plane" and s.plane is not None:
+                        normal = rotation @ s.plane[:3]
+                        planes.append(np.array([*normal, s.plane[3] - normal @ translation]))
+                    else:
+                        planes.append(None)
+                segments = FrameSegments(ids, [s.kind for s in seg.segments], planes, point_segment[keep],
+                                         kept_points, translation.copy())
+                assigned = self._registry.associate(index, segments, before[keep])
+                t_associate = time.perf_counter() - lap
 
-            lap = time.perf_counter()
-            # the points' voxels: those allocated before keep their place unless the grid grew (and moved every block)
-            flat = flat[keep]
-            redo = slice(None) if self._voxels.hashmap.capacity() != capacity else flat < 0
-            flat[redo] = self._voxels.flat_of(world[keep][redo])
-            self._voxels.vote(flat, assigned[point_segment[keep]].astype(np.int32), self._registry.root)
-            t_vote = time.perf_counter() - lap
+                lap = time.perf_counter()
+                flat = flat[keep]
+                new = np.flatnonzero(flat < 0)  # points in the blocks allocated for this frame
+                flat[new] = self._voxels.flat_of(kept_points[new])
+                self._voxels.vote(flat, assigned[point_segment[keep]].astype(np.int32), self._registry.root)
+                t_vote = time.perf_counter() - lap
+            t_tsdf = tsdf.result()
         finally:
             self._voxels.end_frame()
 
@@ -261,7 +270,7 @@ class InstanceMap:
         self._cache = None
         fusion = time.perf_counter() - start
         self.timings.append({"segmentation": seg_time, "fusion": fusion, "blocks": t_blocks, "lookup": t_lookup,
-                             "tsdf": t_tsdf, "associate": t_associate, "vote": t_vote})
+                             "allocate": t_allocate, "tsdf": t_tsdf, "associate": t_associate, "vote": t_vote})
         return self.labels_for(index)
 
     # -- results --------------------------------------------------------------------------------
@@ -309,6 +318,23 @@ class InstanceMap:
         from ._outputs import write_map
 
         return write_map(self, folder)
+
+
+def _to_world(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+    """(n, 3) float64 ``points @ rotation.T + translation``, a coordinate at a time: numpy's matrix product
+    would call OpenBLAS, whose threads then busy-wait on the core the TSDF integrates on."""
+    x, y, z = (points[:, a].astype(np.float64) for a in range(3))
+    world = np.empty((len(points), 3))
+    for a in range(3):
+        world[:, a] = x * rotation[a, 0] + y * rotation[a, 1] + z * rotation[a, 2] + translation[a]
+    return world
+
+
+def _timed(call) -> float:
+    """Seconds ``call()`` took."""
+    start = time.perf_counter()
+    call()
+    return time.perf_counter() - start
 
 
 def fuse(frames, poses, intrinsics=None, config: FusionConfig | None = None, *, depth_scale: float | None = None,

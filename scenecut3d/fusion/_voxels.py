@@ -73,6 +73,7 @@ class VoxelMap:
             block_count=1 if block_count is None else block_count, device=o3c.Device("CPU:0"))
         self.hashmap = self.grid.hashmap()  # shares the grid's hash map (and its growth)
         self._table = None  # the frame's _BlockTable between begin_frame and end_frame
+        self._hidden = None  # (coordinates, buffer indices) of the blocks allocate(hidden=True) keeps from look-ups
         # every allocated block and its buffer index (Open3D's active_buf_indices scans the whole hash map)
         self._keys, self._index = np.zeros((0, 3), np.int32), np.zeros(0, np.int64)
 
@@ -111,16 +112,16 @@ class VoxelMap:
                                     np.asarray(pose, np.float64), self.voxel, self.res, max(1, self.res // 2),
                                     offsets, self.depth_max, _MAX_MARK)
 
-    def integrate(self, blocks: np.ndarray, depth: np.ndarray, color: np.ndarray, intrinsic: np.ndarray,
-                  pose: np.ndarray) -> None:
-        """Integrate a depth (metres, 0 invalid) + colour image at a camera-to-world ``pose`` into its ``blocks``
-        (:meth:`frame_blocks`), allocating those the map lacks.
+    def allocate(self, blocks: np.ndarray, hidden: bool = False) -> np.ndarray:
+        """Buffer index of each of a frame's ``blocks`` (:meth:`frame_blocks`), activating (zeroed) those the map lacks.
 
-        The voxels are updated by :func:`scenecut3d._native.integrate_tsdf`, Open3D's arithmetic in about half
-        the time of the grid's own ``VoxelBlockGrid.integrate`` (the same weights, distances within 1e-6).
+        The only step that changes the hash map: when it grows, every block moves (the frame's table follows).
+        With ``hidden``, look-ups do not see the blocks it activates until :meth:`reveal` (they read the map as it
+        was before them, while the TSDF is integrated into them).
         """
+        self.reveal()
         if not len(blocks):
-            return
+            return np.zeros(0, np.int64)
         capacity = self.hashmap.capacity()
         index = self._find(blocks)
         new = index < 0
@@ -129,23 +130,50 @@ class VoxelMap:
         if grew:  # every block moved
             self._index = self._hash_find(self._keys)
             index = self._hash_find(blocks)
+            if self._table is not None:
+                self._table.fill(self)
         if new.any():
             added, _ = self.hashmap.activate(self.o3c.Tensor(np.ascontiguousarray(blocks[new])))
             index[new] = added.numpy()
             self._keys, self._index = np.concatenate([self._keys, blocks[new]]), np.concatenate([self._index, index[new]])
-            if self._table is not None and not grew:
-                self._table.put(blocks[new], index[new])
             for name in self._attributes:  # Open3D does not promise zeroed buffers
                 self.grid.attribute(name).numpy()[index[new]] = 0
-        if self._table is not None and grew:
-            self._table.fill(self)
+            self._hidden = blocks[new], index[new]
+            if not hidden:
+                self.reveal()
+        return index
+
+    def reveal(self) -> None:
+        """Let look-ups see the blocks the last :meth:`allocate` kept from them."""
+        if self._hidden is not None and self._table is not None:
+            self._table.put(*self._hidden)
+        self._hidden = None
+
+    def tsdf_update(self, blocks: np.ndarray, index: np.ndarray, depth: np.ndarray, color: np.ndarray,
+                    intrinsic: np.ndarray, pose: np.ndarray, threads: int = _THREADS):
+        """A call that integrates a depth (metres, 0 invalid) + colour image at a camera-to-world ``pose`` into its
+        allocated ``blocks`` (buffer ``index``, :meth:`allocate`).
+
+        The call runs :func:`scenecut3d._native.integrate_tsdf`, Open3D's arithmetic in about half the time of
+        the grid's own ``VoxelBlockGrid.integrate`` (the same weights, distances within 1e-6), without the GIL.
+        It writes only the TSDF, weight and colour channels, so it may run on another thread while the label
+        channels are read and voted on, as long as no block is allocated meanwhile. Its arguments are
+        prepared here, on the calling thread.
+        """
         grid = self.grid
-        _native.integrate_tsdf(
-            grid.attribute("tsdf").numpy(), grid.attribute("weight").numpy(),
-            grid.attribute("color").numpy() if self.color else None, np.ascontiguousarray(blocks, np.int32), index,
-            np.ascontiguousarray(depth, np.float32), np.ascontiguousarray(color, np.uint8) if self.color else None,
-            np.asarray(intrinsic, np.float64), np.linalg.inv(pose), self.voxel, self.sdf_trunc, self.depth_max,
-            _THREADS)
+        arguments = (grid.attribute("tsdf").numpy(), grid.attribute("weight").numpy(),
+                     grid.attribute("color").numpy() if self.color else None, np.ascontiguousarray(blocks, np.int32),
+                     np.ascontiguousarray(index, np.int64), np.ascontiguousarray(depth, np.float32),
+                     np.ascontiguousarray(color, np.uint8) if self.color else None, np.asarray(intrinsic, np.float64),
+                     np.linalg.inv(pose), self.voxel, self.sdf_trunc, self.depth_max, threads)
+        return lambda: _native.integrate_tsdf(*arguments)
+
+    def integrate(self, blocks: np.ndarray, depth: np.ndarray, color: np.ndarray, intrinsic: np.ndarray,
+                  pose: np.ndarray) -> None:
+        """Integrate a depth (metres, 0 invalid) + colour image at a camera-to-world ``pose`` into its ``blocks``
+        (:meth:`frame_blocks`), allocating those the map lacks (:meth:`allocate`, then :meth:`tsdf_update`)."""
+        if len(blocks):
+            self.tsdf_update(blocks, self.allocate(blocks), depth, color, intrinsic, pose)()
 
     def _channel(self, name: str) -> np.ndarray:
         """(capacity, r, r, r) view of an int32 channel (fetched anew: the buffers move when the grid grows)."""
@@ -165,20 +193,24 @@ class VoxelMap:
             self._table.fill(self)
 
     def end_frame(self) -> None:
-        """Back to the hash map for block look-ups."""
+        """Back to the hash map for block look-ups (every allocated block revealed)."""
+        self._hidden = None
         self._table = None
 
     def _hash_find(self, blocks: np.ndarray) -> np.ndarray:
-        """Buffer index of each block coordinate (n, 3), -1 where unallocated, from the grid's hash map."""
+        """Buffer index of each block coordinate (n, 3), -1 where unallocated (or hidden), from the grid's hash map."""
         if not len(blocks):
             return np.zeros(0, np.int64)  # Open3D refuses to look up no keys
         index, found = self.hashmap.find(self.o3c.Tensor(np.ascontiguousarray(blocks, dtype=np.int32)))
         index = index.numpy().astype(np.int64)
         index[~found.numpy()] = -1
+        if self._hidden is not None:
+            index[np.isin(index, self._hidden[1])] = -1
         return index
 
     def _find(self, blocks: np.ndarray) -> np.ndarray:
-        """Buffer index of each block coordinate (n, 3), -1 where unallocated (from the frame's table, if any)."""
+        """Buffer index of each block coordinate (n, 3), -1 where unallocated or hidden (from the frame's table, if
+        any)."""
         if self._table is None:
             return self._hash_find(blocks)
         index = self._table.find(blocks)
