@@ -23,6 +23,7 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -48,48 +49,126 @@ inline float round_even(float x) {
   return (x + kShift) - kShift;
 }
 
+// One voxel's update (Open3D's arithmetic): the voxel at world (x, y, z) projects into the depth image; where the
+// depth is valid and the voxel no more than sdf_trunc behind it, the running means of the truncated distance and of
+// the colour take it in and the weight grows by one.
+struct VoxelUpdate {
+  const TsdfVolume& volume;
+  const DepthFrame& frame;
+  float e[3][4];
+  float fx, fy, cx, cy, max_u, max_v, trunc;
+
+  VoxelUpdate(const TsdfVolume& v, const DepthFrame& f) : volume(v), frame(f) {
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 4; ++j) e[i][j] = static_cast<float>(frame.world_to_camera[i * 4 + j]);
+    fx = static_cast<float>(frame.intrinsic[0]), fy = static_cast<float>(frame.intrinsic[1]);
+    cx = static_cast<float>(frame.intrinsic[2]), cy = static_cast<float>(frame.intrinsic[3]);
+    max_u = static_cast<float>(frame.width) - 1.0f, max_v = static_cast<float>(frame.height) - 1.0f;
+    trunc = frame.sdf_trunc;
+  }
+
+  // The colour's running mean at a voxel of weight `weight` (before the update).
+  void color(std::int64_t voxel, std::int64_t pixel, float weight, float inv_sum) const {
+    if (!volume.color || !frame.color) return;
+    float* color = volume.color + 3 * voxel;
+    const std::uint8_t* rgb = frame.color + 3 * pixel;
+    for (int c = 0; c < 3; ++c) color[c] = (weight * color[c] + static_cast<float>(rgb[c])) * inv_sum;
+  }
+
+  void scalar(std::int64_t voxel, float x, float y, float z) const {
+    const float zc = x * e[2][0] + y * e[2][1] + z * e[2][2] + e[2][3];
+    if (!(zc > 0)) return;
+    const float xc = x * e[0][0] + y * e[0][1] + z * e[0][2] + e[0][3];
+    const float yc = x * e[1][0] + y * e[1][1] + z * e[1][2] + e[1][3];
+    const float inv_z = 1.0f / zc;
+    const float u = fx * xc * inv_z + cx, v = fy * yc * inv_z + cy;
+    if (!(u >= 0 && v >= 0 && u <= max_u && v <= max_v)) return;
+    const std::int64_t pixel = static_cast<std::int64_t>(static_cast<int>(v)) * frame.width + static_cast<int>(u);
+    const float depth = frame.depth[pixel];
+    const float sdf = depth - zc;
+    if (!(depth > 0) || depth > frame.depth_max || sdf < -trunc) return;
+    const float tsdf = (sdf < trunc ? sdf : trunc) / trunc;
+    const float weight = volume.weight[voxel];
+    const float inv_sum = 1.0f / (weight + 1);
+    volume.tsdf[voxel] = (weight * volume.tsdf[voxel] + tsdf) * inv_sum;
+    color(voxel, pixel, weight, inv_sum);
+    volume.weight[voxel] = weight + 1;
+  }
+
+  // Four voxels in a row along x (world x, x + voxel, ...), each lane the scalar update's float operations in the
+  // scalar's order (so the same results), without branches on the data but for the colour.
+  typedef float v4f __attribute__((vector_size(16)));
+  typedef std::int32_t v4i __attribute__((vector_size(16)));
+
+  void four(std::int64_t voxel, const v4f& x, float y, float z) const {
+    const v4f zc = x * e[2][0] + y * e[2][1] + z * e[2][2] + e[2][3];
+    const v4f xc = x * e[0][0] + y * e[0][1] + z * e[0][2] + e[0][3];
+    const v4f yc = x * e[1][0] + y * e[1][1] + z * e[1][2] + e[1][3];
+    const v4i front = zc > 0;
+    const v4f one = {1.0f, 1.0f, 1.0f, 1.0f}, zero = {0.0f, 0.0f, 0.0f, 0.0f};
+    const v4f inv_z = one / (front ? zc : one);
+    const v4f u = fx * xc * inv_z + cx, v = fy * yc * inv_z + cy;
+    const v4i inside = front & (u >= 0) & (v >= 0) & (u <= max_u) & (v <= max_v);
+    const v4i col = __builtin_convertvector(inside ? u : zero, v4i), row = __builtin_convertvector(inside ? v : zero, v4i);
+    std::int64_t pixel[4];
+    v4f depth;
+    for (int k = 0; k < 4; ++k) {
+      pixel[k] = static_cast<std::int64_t>(row[k]) * frame.width + col[k];
+      depth[k] = frame.depth[pixel[k]];
+    }
+    const v4f sdf = depth - zc;
+    const v4i update = inside & (depth > 0) & ~(depth > frame.depth_max) & ~(sdf < -trunc);
+    if (!(update[0] | update[1] | update[2] | update[3])) return;
+    const v4f tsdf = (sdf < trunc ? sdf : trunc) / trunc;
+    v4f weight, old;
+    std::memcpy(&weight, volume.weight + voxel, sizeof weight);
+    std::memcpy(&old, volume.tsdf + voxel, sizeof old);
+    const v4f inv_sum = one / (weight + 1);
+    const v4f mean = update ? (weight * old + tsdf) * inv_sum : old;
+    const v4f grown = update ? weight + 1 : weight;
+    std::memcpy(volume.tsdf + voxel, &mean, sizeof mean);
+    std::memcpy(volume.weight + voxel, &grown, sizeof grown);
+    if (!volume.color || !frame.color) return;
+    // the four voxels' twelve interleaved channels (r0 g0 b0 r1 | g1 b1 r2 g2 | b2 r3 g3 b3) as three vectors, and
+    // each channel's voxel (lane) in them
+    static const v4i kLanes[3] = {{0, 0, 0, 1}, {1, 1, 2, 2}, {2, 3, 3, 3}};
+    float* channels = volume.color + 3 * voxel;
+    for (int part = 0; part < 3; ++part) {
+      v4f stored, rgb;
+      std::memcpy(&stored, channels + 4 * part, sizeof stored);
+      for (int k = 0; k < 4; ++k) {
+        const int j = 4 * part + k;  // channel j % 3 of voxel j / 3
+        rgb[k] = static_cast<float>(frame.color[3 * pixel[j / 3] + j % 3]);
+      }
+      const v4i lanes = kLanes[part];
+      const v4f w = __builtin_shuffle(weight, lanes), inv = __builtin_shuffle(inv_sum, lanes);
+      const v4f mixed = __builtin_shuffle(update, lanes) ? (w * stored + rgb) * inv : stored;
+      std::memcpy(channels + 4 * part, &mixed, sizeof mixed);
+    }
+  }
+};
+
 void integrate_range(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index, std::int64_t begin,
                      std::int64_t end, const DepthFrame& frame) {
   const int r = volume.resolution;
   const std::int64_t r3 = static_cast<std::int64_t>(r) * r * r;
-  float e[3][4];
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 4; ++j) e[i][j] = static_cast<float>(frame.world_to_camera[i * 4 + j]);
-  const float fx = static_cast<float>(frame.intrinsic[0]), fy = static_cast<float>(frame.intrinsic[1]);
-  const float cx = static_cast<float>(frame.intrinsic[2]), cy = static_cast<float>(frame.intrinsic[3]);
-  const float max_u = static_cast<float>(frame.width) - 1.0f, max_v = static_cast<float>(frame.height) - 1.0f;
-  const float scale = volume.voxel_size, trunc = frame.sdf_trunc;
+  const VoxelUpdate update(volume, frame);
+  const float scale = volume.voxel_size;
   for (std::int64_t b = begin; b < end; ++b) {
     const std::int64_t base = index[b] * r3;
     const int x0 = keys[3 * b] * r, y0 = keys[3 * b + 1] * r, z0 = keys[3 * b + 2] * r;
     for (int zv = 0; zv < r; ++zv) {
+      const float z = static_cast<float>(z0 + zv) * scale;
       for (int yv = 0; yv < r; ++yv) {
-        for (int xv = 0; xv < r; ++xv) {
-          const float x = static_cast<float>(x0 + xv) * scale, y = static_cast<float>(y0 + yv) * scale,
-                      z = static_cast<float>(z0 + zv) * scale;
-          const float zc = x * e[2][0] + y * e[2][1] + z * e[2][2] + e[2][3];
-          if (!(zc > 0)) continue;
-          const float xc = x * e[0][0] + y * e[0][1] + z * e[0][2] + e[0][3];
-          const float yc = x * e[1][0] + y * e[1][1] + z * e[1][2] + e[1][3];
-          const float inv_z = 1.0f / zc;
-          const float u = fx * xc * inv_z + cx, v = fy * yc * inv_z + cy;
-          if (!(u >= 0 && v >= 0 && u <= max_u && v <= max_v)) continue;
-          const std::int64_t pixel = static_cast<std::int64_t>(static_cast<int>(v)) * frame.width + static_cast<int>(u);
-          const float depth = frame.depth[pixel];
-          const float sdf = depth - zc;
-          if (!(depth > 0) || depth > frame.depth_max || sdf < -trunc) continue;
-          const float tsdf = (sdf < trunc ? sdf : trunc) / trunc;
-          const std::int64_t voxel = base + (zv * r + yv) * r + xv;
-          const float weight = volume.weight[voxel];
-          const float inv_sum = 1.0f / (weight + 1);
-          volume.tsdf[voxel] = (weight * volume.tsdf[voxel] + tsdf) * inv_sum;
-          if (volume.color && frame.color) {
-            float* color = volume.color + 3 * voxel;
-            const std::uint8_t* rgb = frame.color + 3 * pixel;
-            for (int c = 0; c < 3; ++c) color[c] = (weight * color[c] + static_cast<float>(rgb[c])) * inv_sum;
-          }
-          volume.weight[voxel] = weight + 1;
+        const float y = static_cast<float>(y0 + yv) * scale;
+        const std::int64_t row = base + (zv * r + yv) * r;
+        int xv = 0;
+        for (; xv + 4 <= r; xv += 4) {
+          const VoxelUpdate::v4f x = {static_cast<float>(x0 + xv) * scale, static_cast<float>(x0 + xv + 1) * scale,
+                                      static_cast<float>(x0 + xv + 2) * scale, static_cast<float>(x0 + xv + 3) * scale};
+          update.four(row + xv, x, y, z);
         }
+        for (; xv < r; ++xv) update.scalar(row + xv, static_cast<float>(x0 + xv) * scale, y, z);
       }
     }
   }

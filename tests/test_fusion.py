@@ -207,15 +207,17 @@ def test_frame_blocks_hold_the_surface_in_fewer_voxels_than_open3d(seq, monkeypa
     np.testing.assert_array_equal(voxels.frame_blocks(depth, k, pose), blocks)
 
 
-@pytest.mark.parametrize("color", [True, False])
-def test_tsdf_integration_is_open3ds(seq, color):
-    """The native integration makes the grid Open3D's ``VoxelBlockGrid.integrate`` makes from the same blocks."""
+@pytest.mark.parametrize("color, resolution", [(True, 4), (False, 4), (True, 3)])
+def test_tsdf_integration_is_open3ds(seq, color, resolution):
+    """The native integration makes the grid Open3D's ``VoxelBlockGrid.integrate`` makes from the same blocks
+    (in rows of four voxels, and one at a time where a block's rows are not a multiple of four)."""
     import open3d as o3d
     import open3d.core as o3c
 
     from scenecut3d.fusion._voxels import VoxelMap
 
-    ours = VoxelMap(CONFIG.voxel_size, CONFIG.sdf_trunc, CONFIG.depth_max, block_count=8, color=color)  # grows
+    ours = VoxelMap(CONFIG.voxel_size, CONFIG.sdf_trunc, CONFIG.depth_max, resolution, block_count=8,
+                    color=color)  # grows
     names = ("tsdf", "weight", "color")[:3 if color else 2]
     theirs = o3d.t.geometry.VoxelBlockGrid(names, (o3c.float32,) * len(names), (1, 1, 3)[:len(names)],
                                            CONFIG.voxel_size, ours.res, 100_000, o3c.Device("CPU:0"))
@@ -247,6 +249,24 @@ def test_tsdf_integration_is_open3ds(seq, color):
     if color:
         np.testing.assert_array_equal(ours.grid.attribute("color").numpy()[mine],
                                       theirs.attribute("color").numpy()[reference])
+
+
+def test_nan_depth_is_no_depth(seq):
+    """A frame's depth goes to the block search and the TSDF as the Frame holds it: NaN where there is none."""
+    from scenecut3d.fusion._voxels import VoxelMap
+
+    frame, pose = seq.scenes[0].frame(), seq.poses[0]
+    assert np.isnan(frame.depth).any()
+    grids = []
+    for depth in (frame.depth, np.nan_to_num(frame.depth, nan=0.0)):
+        voxels = VoxelMap(CONFIG.voxel_size, CONFIG.sdf_trunc, CONFIG.depth_max)
+        blocks = voxels.frame_blocks(depth, frame.intrinsics.matrix, pose)
+        voxels.integrate(blocks, depth, frame.color, frame.intrinsics.matrix, pose)
+        index = voxels._hash_find(blocks)
+        grids.append([blocks] + [voxels.grid.attribute(a).numpy()[index] for a in ("tsdf", "weight", "color")])
+    assert grids[0][2].sum() > 1000
+    for with_nan, with_zero in zip(*grids):
+        np.testing.assert_array_equal(with_nan, with_zero)
 
 
 def test_mesh_labels_do_not_depend_on_the_face_order():

@@ -201,15 +201,8 @@ class InstanceMap:
         cfg = self.config
         index = len(self._frames)
         rotation, translation = pose[:3, :3], pose[:3, 3]
-        stride = cfg.label_stride
-        labels_s = seg.labels[::stride, ::stride].reshape(-1)
-        xyz_s = frame.xyz[::stride, ::stride].reshape(-1, 3)
-        with np.errstate(invalid="ignore"):
-            usable = (labels_s > 0) & (xyz_s[:, 2] <= cfg.depth_max)  # NaN (invalid) compares False
-        world = _to_world(xyz_s[usable], rotation, translation)
-        seg_of_point = labels_s[usable]
         lap = time.perf_counter()
-        depth = np.nan_to_num(frame.depth, nan=0.0)
+        depth = frame.depth  # NaN where there is none
         blocks = self._voxels.frame_blocks(depth, frame.intrinsics.matrix, pose)
         reach = int(np.ceil(cfg.sdf_trunc / cfg.voxel_size))
         self._voxels.begin_frame(blocks, reach)  # the frame's block look-ups from a table, not the hash map
@@ -227,6 +220,13 @@ class InstanceMap:
 
                 # the map as it was before this frame, at the frame's surface points
                 lap = time.perf_counter()
+                stride = cfg.label_stride
+                labels_s = seg.labels[::stride, ::stride].reshape(-1)
+                xyz_s = frame.xyz[::stride, ::stride].reshape(-1, 3)
+                with np.errstate(invalid="ignore"):
+                    usable = (labels_s > 0) & (xyz_s[:, 2] <= cfg.depth_max)  # NaN (invalid) compares False
+                world = _to_world(xyz_s[usable], rotation, translation)
+                seg_of_point = labels_s[usable]
                 rays = world - translation
                 rays /= np.sqrt(rays[:, 0] ** 2 + rays[:, 1] ** 2 + rays[:, 2] ** 2)[:, None]  # np.linalg.norm, faster
                 flat, before = self._voxels.ray_labels(world, rays, reach)

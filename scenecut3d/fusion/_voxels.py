@@ -151,7 +151,7 @@ class VoxelMap:
 
     def tsdf_update(self, blocks: np.ndarray, index: np.ndarray, depth: np.ndarray, color: np.ndarray,
                     intrinsic: np.ndarray, pose: np.ndarray, threads: int = _THREADS):
-        """A call that integrates a depth (metres, 0 invalid) + colour image at a camera-to-world ``pose`` into its
+        """A call that integrates a depth (metres; 0 or NaN: none) + colour image at a camera-to-world ``pose`` into its
         allocated ``blocks`` (buffer ``index``, :meth:`allocate`).
 
         The call runs :func:`scenecut3d._native.integrate_tsdf`, Open3D's arithmetic in about half the time of
@@ -170,7 +170,7 @@ class VoxelMap:
 
     def integrate(self, blocks: np.ndarray, depth: np.ndarray, color: np.ndarray, intrinsic: np.ndarray,
                   pose: np.ndarray) -> None:
-        """Integrate a depth (metres, 0 invalid) + colour image at a camera-to-world ``pose`` into its ``blocks``
+        """Integrate a depth (metres; 0 or NaN: none) + colour image at a camera-to-world ``pose`` into its ``blocks``
         (:meth:`frame_blocks`), allocating those the map lacks (:meth:`allocate`, then :meth:`tsdf_update`)."""
         if len(blocks):
             self.tsdf_update(blocks, self.allocate(blocks), depth, color, intrinsic, pose)()
