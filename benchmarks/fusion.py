@@ -11,7 +11,8 @@ Generated sequences (``scenecut3d.synthetic.sequence(seed, n_frames)``), per seq
 * **id consistency**: for each true instance seen in at least two frames (with 0.2 % of the
   pixels or more), the share of those frames in which the global id most of its pixels carry is
   the id it carries most often; the mean over instances;
-* **cost**: median ms per frame of fusion alone (blocks, TSDF, look-up, association, votes) and of the
+* **cost**: median ms per frame of fusion alone (blocks, their allocation, TSDF — on its own thread beside
+  the look-up, association and votes) and of the
   segmentation in the same run, and their ratio; fusion's median CPU time per frame (all threads: on a
   shared machine steadier than the wall clock); also the mean (which a slow frame, such as one
   that grows the voxel grid, raises) and both per part;
@@ -45,9 +46,9 @@ from scenecut3d.fusion import FusionConfig, InstanceMap, render
 from scenecut3d.synthetic import sequence
 
 
-#: The parts of a frame's fusion time (InstanceMap.timings): the frame's blocks, the TSDF integration and the
-#: instance field's.
-PARTS = ("blocks", "tsdf", "lookup", "associate", "vote")
+#: The parts of a frame's fusion time (InstanceMap.timings): the frame's blocks and their allocation, then the
+#: TSDF integration on its own thread beside the instance field's look-up, association and votes.
+PARTS = ("blocks", "allocate", "tsdf", "lookup", "associate", "vote")
 
 
 def id_consistency(fused: InstanceMap, truth: list, min_share: float = 0.002) -> tuple[float, dict]:

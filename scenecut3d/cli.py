@@ -212,13 +212,13 @@ def _fuse(args) -> int:
     config = FusionConfig(voxel_size=args.voxel, sdf_trunc=4 * args.voxel if args.sdf_trunc is None else args.sdf_trunc,
                           depth_max=args.depth_max, min_frames=args.min_frames, color=not args.no_color)
     sequence = open_dataset(args.dataset, None if args.kind == "auto" else args.kind, intrinsics=args.intrinsics,
-                            camera=args.camera, depth_scale=args.depth_scale)
+                            camera=args.camera, depth_scale=args.depth_scale, **_bag_options(args))
     refs = sequence.frames
     unposed = [ref for ref in refs if ref.pose is None]
     if unposed and not args.skip_unposed:
         raise ValueError(f"{len(unposed)} of {len(refs)} frames of {args.dataset} have no pose (first: {unposed[0].id}); "
-                         "fusing needs a TUM groundtruth.txt or an ICL-NUIM/Open3D trajectory.log "
-                         "(--skip-unposed leaves such frames out)")
+                         "fusing needs a TUM groundtruth.txt, an ICL-NUIM/Open3D trajectory.log, or a bag's /tf "
+                         "reaching the camera's frame or a --pose-topic (--skip-unposed leaves such frames out)")
     refs = [ref for ref in refs if ref.pose is not None][::args.stride][:args.max_frames]
     if not refs:
         raise ValueError(f"no frame of {args.dataset} has a pose")
@@ -368,11 +368,13 @@ def build_parser() -> argparse.ArgumentParser:
     fuse = commands.add_parser(
         "fuse", help="fuse a posed sequence into one 3-D map of instances and planes",
         description="Segment every frame of a posed sequence (a TUM RGB-D sequence with groundtruth.txt, an "
-                    "ICL-NUIM/Open3D folder with trajectory.log) and fuse them into one map whose instance ids hold "
+                    "ICL-NUIM/Open3D folder with trajectory.log, a ROS bag with /tf or a pose topic) and fuse them "
+                    "into one map whose instance ids hold "
                     "across frames: OUT/mesh.ply (per-vertex instance id and colour), OUT/scene.glb (one node per "
                     "instance), OUT/instances.json and OUT/labels/<frame>.png (every frame in the map's ids).",
         epilog=_EXIT_CODES)
-    _add_dataset(fuse, "sequence folder with poses", ["auto", "folder", "tum", "icl"])
+    _add_dataset(fuse, "sequence folder with poses, ROS 1 .bag file or ROS 2 bag folder",
+                 ["auto", "folder", "tum", "icl", "bag"])
     _add_depth_checks(fuse, "as for batch")
     fuse.add_argument("--stride", type=int, default=1, help="fuse every STRIDE-th posed frame (default 1)")
     fuse.add_argument("--max-frames", type=int, help="fuse at most N frames (after --stride)")
@@ -386,6 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
     fuse.add_argument("--no-color", action="store_true",
                       help="keep no colour in the map: a grey mesh, the same surface and instances, a fifth less TSDF time")
     fuse.add_argument("--progress", action="store_true", help="show the progress bar even when stderr is not a terminal")
+    _add_bag_options(fuse)
     _add_boundary_model(fuse)
     _add_granularity(fuse)
     fuse.set_defaults(run=_fuse)

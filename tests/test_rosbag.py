@@ -494,3 +494,31 @@ def test_poses_from_a_pose_topic_and_no_extrapolation(tmp_path, scenes):
     assert "has no camera pose" in summary.failed[0].message
     with pytest.raises(ValueError, match=r"pose_topic, --pose-topic\) .* is sensor_msgs/msg/Image"):
         read_bag(path, pose_topic=COLOR)
+
+
+def test_cli_fuses_a_posed_bag(tmp_path, capsys):
+    """``scenecut3d fuse`` of a bag with a pose topic: the map Python's ``fuse`` makes of the bag's frames."""
+    from scenecut3d.fusion import FusionConfig, fuse
+    from scenecut3d.synthetic import sequence
+
+    seq = sequence(0, n_frames=3, width=160, height=120)
+    bag = rgbd_bag(seq.scenes, jitter=0)
+    for k, pose in enumerate(seq.poses):
+        bag.add("/camera/pose", "geometry_msgs/msg/PoseStamped", T0 + k * PERIOD, parent="map",
+                translation=pose[:3, 3].tolist(), quaternion=quaternion_xyzw(pose[:3, :3]).tolist())
+    path = bag.write(tmp_path / "posed.bag", "ros1")
+    out = tmp_path / "out"
+    args = ["fuse", str(path), "--voxel", "0.03", "--min-frames", "1", "-o", str(out)]
+    assert main(args) == 2  # no tf and no pose topic named: every frame unposed
+    assert "have no pose" in capsys.readouterr().err
+    assert main(args + ["--pose-topic", "/camera/pose"]) == 0
+    assert "3 frames fused" in capsys.readouterr().out
+    frames = read_bag(path, pose_topic="/camera/pose")
+    np.testing.assert_allclose(frames[1].pose, seq.poses[1], atol=1e-9)
+    expected = fuse([f.frame() for f in frames], [f.pose for f in frames],
+                    config=FusionConfig(voxel_size=0.03, sdf_trunc=0.12, min_frames=1))
+    instances = json.loads((out / "instances.json").read_text())
+    assert len(instances["instances"]) == len(expected.instances) > 3
+    for k in range(3):
+        labels = np.asarray(Image.open(out / "labels" / f"{stamp_name(T0 + k * PERIOD)}.png"))
+        np.testing.assert_array_equal(labels, expected.labels_for(k))
