@@ -11,8 +11,8 @@ Generated sequences (``scenecut3d.synthetic.sequence(seed, n_frames)``), per seq
 * **id consistency**: for each true instance seen in at least two frames (with 0.2 % of the
   pixels or more), the share of those frames in which the global id most of its pixels carry is
   the id it carries most often; the mean over instances;
-* **cost**: median ms per frame of fusion alone (blocks, their allocation, TSDF — on its own thread beside
-  the look-up, association and votes) and of the
+* **cost**: median ms per frame of fusion alone (``InstanceMap.integrate``; its TSDF integration runs on a
+  thread of its own, on into the next frame's segmentation) and of the
   segmentation in the same run, and their ratio; fusion's median CPU time per frame (all threads: on a
   shared machine steadier than the wall clock); also the mean (which a slow frame, such as one
   that grows the voxel grid, raises) and both per part;
@@ -46,9 +46,10 @@ from scenecut3d.fusion import FusionConfig, InstanceMap, render
 from scenecut3d.synthetic import sequence
 
 
-#: The parts of a frame's fusion time (InstanceMap.timings): the frame's blocks and their allocation, then the
-#: TSDF integration on its own thread beside the instance field's look-up, association and votes.
-PARTS = ("blocks", "allocate", "tsdf", "lookup", "associate", "vote")
+#: The parts of a frame's fusion time (InstanceMap.timings): the frame's blocks, the look-up, the wait for the last
+#: frame's TSDF integration, the allocation of the frame's new blocks, its association and votes; and its TSDF
+#: integration, on a thread of its own beside them and the next frame's work.
+PARTS = ("blocks", "lookup", "wait", "allocate", "associate", "vote", "tsdf")
 
 
 def id_consistency(fused: InstanceMap, truth: list, min_share: float = 0.002) -> tuple[float, dict]:
@@ -79,16 +80,25 @@ def id_consistency(fused: InstanceMap, truth: list, min_share: float = 0.002) ->
 def run_generated(seed: int, n_frames: int, width: int, height: int, config: FusionConfig, cut: SceneCut) -> dict:
     seq = sequence(seed, n_frames, width, height)
     fused = InstanceMap(config)
-    ssc, seg_times, fusion_cpu = [], [], []
+    ssc, seg_times, segmentations = [], [], []
     for scene in seq.scenes:
         frame = scene.frame()
         start = time.perf_counter()
         seg = cut(frame)
         seg_times.append(time.perf_counter() - start)
         ssc.append(swapped_segmentation_covering(seg.labels, scene.instances))
-        start = time.process_time()
-        fused.integrate(seg, scene.pose)
-        fusion_cpu.append(time.process_time() - start)
+        segmentations.append(seg)
+        fused.integrate(seg, scene.pose)  # its TSDF integration runs on into the next frame's segmentation
+    # fusion's CPU time (all threads, the TSDF's included): the same segmentations fused again back to back,
+    # after the first frame (which allocates the grid)
+    again = InstanceMap(config)
+    again.integrate(segmentations[0], seq.poses[0])
+    again._finish_tsdf()
+    start = time.process_time()
+    for seg, pose in zip(segmentations[1:], seq.poses[1:]):
+        again.integrate(seg, pose)
+    again._finish_tsdf()
+    fusion_cpu = (time.process_time() - start) / max(len(segmentations) - 1, 1)
     mesh = fused.mesh()  # None until some surface holds min_weight
     covering = float("nan") if mesh is None else swapped_segmentation_covering(
         mesh.vertex_attributes["instance"][None, :], seq.instances_at(mesh.vertices)[None, :])
@@ -103,7 +113,7 @@ def run_generated(seed: int, n_frames: int, width: int, height: int, config: Fus
             "covering_3d": float(covering), "id_consistency": consistency,
             "least_consistent": {seq.names[t]: v for t, v in worst},
             "fusion_ms": 1000 * median(fusion_times), "fusion_mean_ms": 1000 * float(np.mean(fusion_times)),
-            "fusion_cpu_ms": 1000 * median(fusion_cpu),
+            "fusion_cpu_ms": 1000 * fusion_cpu,
             "segmentation_ms": 1000 * median(seg_times), "mesh_vertices": 0 if mesh is None else len(mesh.vertices),
             "parts_ms": {k: 1000 * median([t[k] for t in fused.timings]) for k in PARTS},
             "parts_mean_ms": {k: 1000 * float(np.mean([t[k] for t in fused.timings])) for k in PARTS}}
@@ -121,17 +131,26 @@ def run_pipeline(seeds: list, n_frames: int, width: int, height: int, config: Fu
         for path in paths:
             list(cut.stream(path.frames))
 
+    def segment_one_at_a_time():
+        for path in paths:
+            for frame in path.frames:
+                cut(frame)
+
     def one_at_a_time():
         for path in paths:
             fused = InstanceMap(config, segmenter=cut)
             for frame, pose in zip(path.frames, path.poses):
                 fused.integrate(frame, pose)
+            fused._finish_tsdf()  # the last frame's TSDF integration, still running
 
     def streamed():
         for path in paths:
-            list(InstanceMap(config, segmenter=cut).stream(path.frames, path.poses))
+            fused = InstanceMap(config, segmenter=cut)
+            list(fused.stream(path.frames, path.poses))
+            fused._finish_tsdf()
 
-    runs = {"segmentation alone (stream)": segment_only, "fusion, one frame at a time": one_at_a_time,
+    runs = {"segmentation alone (stream)": segment_only, "segmentation alone, one frame at a time": segment_one_at_a_time,
+            "fusion, one frame at a time": one_at_a_time,
             "fusion, streamed": streamed}
     times = {name: [] for name in runs}
     segment_only()  # warm-up
@@ -228,10 +247,12 @@ def main(argv=None) -> int:
     if not args.no_generated and args.pipeline_rounds > 0:
         seeds = [int(s) for s in args.seeds.split(",")]
         results["pipeline"] = r = run_pipeline(seeds, args.frames, width, height, config, cut, args.pipeline_rounds)
-        alone = r["ms_per_frame"]["segmentation alone (stream)"]
+        ms = r["ms_per_frame"]
+        baseline = {"fusion, one frame at a time": ms["segmentation alone, one frame at a time"],
+                    "fusion, streamed": ms["segmentation alone (stream)"]}
         print_table(f"the whole pipeline, {r['frames']} generated frames, wall ms per frame",
-                    ["run", "ms / frame", "beyond segmentation alone"],
-                    [[name, f"{ms:.0f}", f"{ms - alone:+.0f}"] for name, ms in r["ms_per_frame"].items()],
+                    ["run", "ms / frame", "beyond segmentation alone (run the same way)"],
+                    [[name, f"{v:.0f}", f"{v - baseline[name]:+.0f}" if name in baseline else ""] for name, v in ms.items()],
                     f"medians of {r['rounds']} interleaved rounds; a new map per sequence (its first frame allocates the grid)")
     if args.icl is not None:
         results["icl"] = run_icl(args.icl, args.stride, args.max_frames, config, cut, args.out / "fusion_icl", args.picture)

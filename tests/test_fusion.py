@@ -333,35 +333,29 @@ def test_a_frames_block_table_answers_as_the_hash_map(seq):
     assert (labels > 0).mean() > 0.5 and ((own == 0) & (labels > 0)).sum() > 20  # some found along the rays
 
 
-@pytest.mark.parametrize("with_table", [True, False])
-def test_blocks_allocated_hidden_stay_out_of_look_ups_until_revealed(seq, with_table, monkeypatch):
-    """The look-up of a frame reads the map as it was before the frame's blocks were allocated (the TSDF is
-    integrated into them meanwhile), through the frame's table or, when its box is too large, the hash map."""
+def test_a_frames_tsdf_integration_runs_on_after_integrate_and_its_failure_names_the_frame(seq, monkeypatch):
     from scenecut3d.fusion import _voxels
 
-    fused = fuse_oracle(seq)
-    voxels = fused._voxels
-    far = seq.poses[1].copy()
-    far[:3, 3] += [0.5, 0.0, 0.5]  # a view that reaches surface the map has no blocks for yet
-    frame = seq.scenes[1].frame()
-    depth = np.nan_to_num(frame.depth, nan=0.0)
-    blocks = voxels.frame_blocks(depth, frame.intrinsics.matrix, far)
-    if not with_table:
-        monkeypatch.setattr(_voxels, "_MAX_TABLE", 0)
-    voxels.begin_frame(blocks, reach=3)
-    assert (voxels._table is not None) == with_table
-    before = voxels._find(blocks)
-    new = before < 0
-    assert new.sum() > 10 and (~new).sum() > 10
-    index = voxels.allocate(blocks, hidden=True)
-    assert (index >= 0).all() and voxels.block_count() == len(voxels._keys)
-    np.testing.assert_array_equal(voxels._find(blocks), before)  # the new blocks still look unallocated
-    np.testing.assert_array_equal(voxels._find(blocks[~new]), index[~new])
-    voxels.reveal()
-    np.testing.assert_array_equal(voxels._find(blocks), index)
-    voxels.end_frame()
-    np.testing.assert_array_equal(voxels._find(blocks), index)
-    assert_block_list_is_the_hash_maps(voxels)
+    native = _voxels._native.integrate_tsdf
+    calls = []
+
+    def second_fails(*args):
+        calls.append(len(calls))
+        if len(calls) == 2:
+            raise ValueError("boom")
+        native(*args)
+
+    monkeypatch.setattr(_voxels._native, "integrate_tsdf", second_fails)
+    segment, frames = oracle(seq)
+    fused = InstanceMap(CONFIG, segmenter=segment)
+    fused.integrate(frames[0], seq.poses[0])
+    labels = fused.integrate(frames[1], seq.poses[1])  # its integration fails on the map's thread, later
+    assert labels.shape == SIZE[::-1] and (labels > 0).any()
+    with pytest.raises(RuntimeError, match="the TSDF integration of frame 1 failed: boom"):
+        fused.integrate(frames[2], seq.poses[2])
+    assert len(fused) == 2 and "tsdf" in fused.timings[0] and "tsdf" not in fused.timings[1]
+    fused.integrate(frames[2], seq.poses[2])  # the map goes on without frame 1's surface
+    assert fused.mesh() is not None and len(calls) == 3 and "tsdf" in fused.timings[2]
 
 
 def test_segment_moments_are_each_segments_own():

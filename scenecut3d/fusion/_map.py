@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Iterator
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -43,10 +42,12 @@ class InstanceMap:
     timings : list of dict
         Per integrated frame, seconds: ``"segmentation"`` (0 for a given Segmentation; in :meth:`stream`, on
         its thread, beside other frames' work),
-        ``"fusion"`` (everything else) and its parts: ``"blocks"`` (the frame's blocks and their table),
-        ``"lookup"`` (the map at the frame's points), ``"allocate"`` (the blocks the map lacked), ``"associate"``,
-        ``"vote"``, and ``"tsdf"``: the TSDF integration, on a thread of its own beside the association and
-        votes (``"fusion"`` counts it only where it outlasts them).
+        ``"fusion"`` (everything else :meth:`integrate` does) and its parts: ``"blocks"`` (the frame's blocks and
+        their table), ``"lookup"`` (the map at the frame's points), ``"wait"`` (for the last frame's TSDF
+        integration), ``"allocate"`` (the blocks the map lacked), ``"associate"``, ``"vote"``; and ``"tsdf"``,
+        the frame's TSDF integration, which runs on a thread of its own beside the association and votes and on
+        after :meth:`integrate` returns (the next frame, :meth:`mesh`, :attr:`instances` and :meth:`export` wait
+        for it; its time is filled in then).
 
     Examples
     --------
@@ -74,6 +75,7 @@ class InstanceMap:
         self._frames: list = []  # per frame: (uint16 segment labels, segment id -> global id at the time, name)
         self._shape = None
         self._cache = None
+        self._tsdf = None  # (future, its frame's timings, frame index) of the TSDF integration not yet waited for
         self.timings: list = []
         self.intrinsics = None
 
@@ -108,6 +110,9 @@ class InstanceMap:
     def integrate(self, frame, pose, *, intrinsics=None, depth_scale: float | None = None, name: str | None = None
                   ) -> np.ndarray:
         """Add one frame at its camera-to-world ``pose``; returns its (H, W) int32 labels in global ids.
+
+        The frame's TSDF integration goes on on a thread of its own after this returns (beside the caller's next
+        work, such as segmenting the next frame); the map's outputs and the next frame wait for it.
 
         Parameters
         ----------
@@ -208,58 +213,62 @@ class InstanceMap:
         self._voxels.begin_frame(blocks, reach)  # the frame's block look-ups from a table, not the hash map
         t_blocks = time.perf_counter() - lap
         try:
+            # the map as it was before this frame, at the frame's surface points (the last frame's TSDF
+            # integration may still run: it writes no label)
             lap = time.perf_counter()
-            # the blocks the map lacked, kept from the look-up until it has read the map as it was before this frame
-            index_of_blocks = self._voxels.allocate(blocks, hidden=True)
-            tsdf_update = self._voxels.tsdf_update(blocks, index_of_blocks, depth, frame.color,
-                                                   frame.intrinsics.matrix, pose)
-            t_allocate = time.perf_counter() - lap
-            # the TSDF integrates on a thread of its own while the instance field is worked out here
-            with ThreadPoolExecutor(max_workers=1) as pool:  # leaving it waits for the integration, even on an error
-                tsdf = pool.submit(_timed, tsdf_update)
+            stride = cfg.label_stride
+            labels_s = seg.labels[::stride, ::stride].reshape(-1)
+            xyz_s = frame.xyz[::stride, ::stride].reshape(-1, 3)
+            with np.errstate(invalid="ignore"):
+                usable = (labels_s > 0) & (xyz_s[:, 2] <= cfg.depth_max)  # NaN (invalid) compares False
+            world = _to_world(xyz_s[usable], rotation, translation)
+            seg_of_point = labels_s[usable]
+            rays = world - translation
+            rays /= np.sqrt(rays[:, 0] ** 2 + rays[:, 1] ** 2 + rays[:, 2] ** 2)[:, None]  # np.linalg.norm, faster
+            flat, before = self._voxels.ray_labels(world, rays, reach)
+            before = self._registry.resolve(before)
+            t_lookup = time.perf_counter() - lap
 
-                # the map as it was before this frame, at the frame's surface points
-                lap = time.perf_counter()
-                stride = cfg.label_stride
-                labels_s = seg.labels[::stride, ::stride].reshape(-1)
-                xyz_s = frame.xyz[::stride, ::stride].reshape(-1, 3)
-                with np.errstate(invalid="ignore"):
-                    usable = (labels_s > 0) & (xyz_s[:, 2] <= cfg.depth_max)  # NaN (invalid) compares False
-                world = _to_world(xyz_s[usable], rotation, translation)
-                seg_of_point = labels_s[usable]
-                rays = world - translation
-                rays /= np.sqrt(rays[:, 0] ** 2 + rays[:, 1] ** 2 + rays[:, 2] ** 2)[:, None]  # np.linalg.norm, faster
-                flat, before = self._voxels.ray_labels(world, rays, reach)
-                before = self._registry.resolve(before)
-                self._voxels.reveal()
-                t_lookup = time.perf_counter() - lap
+            lap = time.perf_counter()
+            self._finish_tsdf()  # before the hash map may grow (moving every block)
+            timings = {"segmentation": seg_time, "blocks": t_blocks, "lookup": t_lookup,
+                       "wait": time.perf_counter() - lap}
+            lap = time.perf_counter()
+            capacity = self._voxels.hashmap.capacity()
+            index_of_blocks = self._voxels.allocate(blocks)
+            # the TSDF integrates on a thread of its own while the instance field is worked out here, and on
+            # after this call returns (it writes only the TSDF, weight and colour channels)
+            tsdf = self._voxels.integrate_later(blocks, index_of_blocks, depth, frame.color, frame.intrinsics.matrix,
+                                                pose)
+            self._tsdf = tsdf, timings, index
+            timings["allocate"] = time.perf_counter() - lap
 
-                lap = time.perf_counter()
-                ids = np.array([s.id for s in seg.segments], np.int64)
-                lut_index = np.full(int(max(ids.max(initial=0), seg.labels.max(initial=0))) + 1, -1, np.int64)
-                lut_index[ids] = np.arange(len(ids))
-                point_segment = lut_index[seg_of_point]
-                keep = point_segment >= 0
-                kept_points = world[keep]
-                planes = []
-                for s in seg.segments:
-                    if s.kind == "plane" and s.plane is not None:
-                        normal = rotation @ s.plane[:3]
-                        planes.append(np.array([*normal, s.plane[3] - normal @ translation]))
-                    else:
-                        planes.append(None)
-                segments = FrameSegments(ids, [s.kind for s in seg.segments], planes, point_segment[keep],
-                                         kept_points, translation.copy())
-                assigned = self._registry.associate(index, segments, before[keep])
-                t_associate = time.perf_counter() - lap
+            lap = time.perf_counter()
+            ids = np.array([s.id for s in seg.segments], np.int64)
+            lut_index = np.full(int(max(ids.max(initial=0), seg.labels.max(initial=0))) + 1, -1, np.int64)
+            lut_index[ids] = np.arange(len(ids))
+            point_segment = lut_index[seg_of_point]
+            keep = point_segment >= 0
+            kept_points = world[keep]
+            planes = []
+            for s in seg.segments:
+                if s.kind == "plane" and s.plane is not None:
+                    normal = rotation @ s.plane[:3]
+                    planes.append(np.array([*normal, s.plane[3] - normal @ translation]))
+                else:
+                    planes.append(None)
+            segments = FrameSegments(ids, [s.kind for s in seg.segments], planes, point_segment[keep],
+                                     kept_points, translation.copy())
+            assigned = self._registry.associate(index, segments, before[keep])
+            timings["associate"] = time.perf_counter() - lap
 
-                lap = time.perf_counter()
-                flat = flat[keep]
-                new = np.flatnonzero(flat < 0)  # points in the blocks allocated for this frame
-                flat[new] = self._voxels.flat_of(kept_points[new])
-                self._voxels.vote(flat, assigned[point_segment[keep]].astype(np.int32), self._registry.root)
-                t_vote = time.perf_counter() - lap
-            t_tsdf = tsdf.result()
+            lap = time.perf_counter()
+            # the points' voxels: those allocated before keep their place unless the grid grew (moving every block)
+            flat = flat[keep]
+            redo = slice(None) if self._voxels.hashmap.capacity() != capacity else np.flatnonzero(flat < 0)
+            flat[redo] = self._voxels.flat_of(kept_points[redo])
+            self._voxels.vote(flat, assigned[point_segment[keep]].astype(np.int32), self._registry.root)
+            timings["vote"] = time.perf_counter() - lap
         finally:
             self._voxels.end_frame()
 
@@ -268,10 +277,21 @@ class InstanceMap:
         compact = np.uint16 if len(lut) <= 1 << 16 else np.int32  # a frame's labels are kept for labels_for
         self._frames.append((seg.labels.astype(compact), lut, f"{index:06d}" if name is None else str(name)))
         self._cache = None
-        fusion = time.perf_counter() - start
-        self.timings.append({"segmentation": seg_time, "fusion": fusion, "blocks": t_blocks, "lookup": t_lookup,
-                             "allocate": t_allocate, "tsdf": t_tsdf, "associate": t_associate, "vote": t_vote})
+        timings["fusion"] = time.perf_counter() - start
+        self.timings.append(timings)
         return self.labels_for(index)
+
+    def _finish_tsdf(self) -> None:
+        """Wait for the last frame's TSDF integration (it runs on after :meth:`integrate` returns)."""
+        if self._tsdf is None:
+            return
+        future, timings, index = self._tsdf
+        self._tsdf = None
+        try:
+            self._voxels.finish()
+        except Exception as error:
+            raise RuntimeError(f"the TSDF integration of frame {index} failed: {error}") from error
+        timings["tsdf"] = future.result()
 
     # -- results --------------------------------------------------------------------------------
     def labels_for(self, frame_index: int) -> np.ndarray:
@@ -293,6 +313,7 @@ class InstanceMap:
 
     def _summary(self):
         """(mesh data, instances), computed once per state of the map."""
+        self._finish_tsdf()
         if self._cache is None:
             from ._outputs import summarise
 
@@ -317,6 +338,7 @@ class InstanceMap:
         """Write the map into ``folder`` (created if needed): see :func:`scenecut3d.fusion.write_map`."""
         from ._outputs import write_map
 
+        self._finish_tsdf()
         return write_map(self, folder)
 
 
@@ -328,13 +350,6 @@ def _to_world(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray)
     for a in range(3):
         world[:, a] = x * rotation[a, 0] + y * rotation[a, 1] + z * rotation[a, 2] + translation[a]
     return world
-
-
-def _timed(call) -> float:
-    """Seconds ``call()`` took."""
-    start = time.perf_counter()
-    call()
-    return time.perf_counter() - start
 
 
 def fuse(frames, poses, intrinsics=None, config: FusionConfig | None = None, *, depth_scale: float | None = None,

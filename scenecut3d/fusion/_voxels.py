@@ -15,6 +15,8 @@ R. S. Boyer, J. S. Moore, "MJRTY — A Fast Majority Vote Algorithm", in Automat
 from __future__ import annotations
 
 import os
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -73,7 +75,7 @@ class VoxelMap:
             block_count=1 if block_count is None else block_count, device=o3c.Device("CPU:0"))
         self.hashmap = self.grid.hashmap()  # shares the grid's hash map (and its growth)
         self._table = None  # the frame's _BlockTable between begin_frame and end_frame
-        self._hidden = None  # (coordinates, buffer indices) of the blocks allocate(hidden=True) keeps from look-ups
+        self._pool, self._pending = None, None  # the thread of integrate_later and its integration still running
         # every allocated block and its buffer index (Open3D's active_buf_indices scans the whole hash map)
         self._keys, self._index = np.zeros((0, 3), np.int32), np.zeros(0, np.int64)
 
@@ -112,14 +114,12 @@ class VoxelMap:
                                     np.asarray(pose, np.float64), self.voxel, self.res, max(1, self.res // 2),
                                     offsets, self.depth_max, _MAX_MARK)
 
-    def allocate(self, blocks: np.ndarray, hidden: bool = False) -> np.ndarray:
+    def allocate(self, blocks: np.ndarray) -> np.ndarray:
         """Buffer index of each of a frame's ``blocks`` (:meth:`frame_blocks`), activating (zeroed) those the map lacks.
 
         The only step that changes the hash map: when it grows, every block moves (the frame's table follows).
-        With ``hidden``, look-ups do not see the blocks it activates until :meth:`reveal` (they read the map as it
-        was before them, while the TSDF is integrated into them).
         """
-        self.reveal()
+        self.finish()  # a growing hash map moves every block
         if not len(blocks):
             return np.zeros(0, np.int64)
         capacity = self.hashmap.capacity()
@@ -138,16 +138,9 @@ class VoxelMap:
             self._keys, self._index = np.concatenate([self._keys, blocks[new]]), np.concatenate([self._index, index[new]])
             for name in self._attributes:  # Open3D does not promise zeroed buffers
                 self.grid.attribute(name).numpy()[index[new]] = 0
-            self._hidden = blocks[new], index[new]
-            if not hidden:
-                self.reveal()
+            if self._table is not None:
+                self._table.put(blocks[new], index[new])
         return index
-
-    def reveal(self) -> None:
-        """Let look-ups see the blocks the last :meth:`allocate` kept from them."""
-        if self._hidden is not None and self._table is not None:
-            self._table.put(*self._hidden)
-        self._hidden = None
 
     def tsdf_update(self, blocks: np.ndarray, index: np.ndarray, depth: np.ndarray, color: np.ndarray,
                     intrinsic: np.ndarray, pose: np.ndarray, threads: int = _THREADS):
@@ -167,6 +160,26 @@ class VoxelMap:
                      np.ascontiguousarray(color, np.uint8) if self.color else None, np.asarray(intrinsic, np.float64),
                      np.linalg.inv(pose), self.voxel, self.sdf_trunc, self.depth_max, threads)
         return lambda: _native.integrate_tsdf(*arguments)
+
+    def integrate_later(self, blocks: np.ndarray, index: np.ndarray, depth: np.ndarray, color: np.ndarray,
+                        intrinsic: np.ndarray, pose: np.ndarray) -> Future:
+        """:meth:`tsdf_update` run on the map's own thread; its future gives the seconds it took.
+
+        Until it is done, :meth:`allocate`, :meth:`labelled_voxels` and :meth:`mesh` wait for it (:meth:`finish`);
+        the label channels may be read and voted on meanwhile.
+        """
+        call = self.tsdf_update(blocks, index, depth, color, intrinsic, pose)
+        self.finish()
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="scenecut3d-tsdf")
+        self._pending = self._pool.submit(_timed, call)
+        return self._pending
+
+    def finish(self) -> None:
+        """Wait for the TSDF integration :meth:`integrate_later` started, if it still runs (raising its error)."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            pending.result()
 
     def integrate(self, blocks: np.ndarray, depth: np.ndarray, color: np.ndarray, intrinsic: np.ndarray,
                   pose: np.ndarray) -> None:
@@ -193,24 +206,20 @@ class VoxelMap:
             self._table.fill(self)
 
     def end_frame(self) -> None:
-        """Back to the hash map for block look-ups (every allocated block revealed)."""
-        self._hidden = None
+        """Back to the hash map for block look-ups."""
         self._table = None
 
     def _hash_find(self, blocks: np.ndarray) -> np.ndarray:
-        """Buffer index of each block coordinate (n, 3), -1 where unallocated (or hidden), from the grid's hash map."""
+        """Buffer index of each block coordinate (n, 3), -1 where unallocated, from the grid's hash map."""
         if not len(blocks):
             return np.zeros(0, np.int64)  # Open3D refuses to look up no keys
         index, found = self.hashmap.find(self.o3c.Tensor(np.ascontiguousarray(blocks, dtype=np.int32)))
         index = index.numpy().astype(np.int64)
         index[~found.numpy()] = -1
-        if self._hidden is not None:
-            index[np.isin(index, self._hidden[1])] = -1
         return index
 
     def _find(self, blocks: np.ndarray) -> np.ndarray:
-        """Buffer index of each block coordinate (n, 3), -1 where unallocated or hidden (from the frame's table, if
-        any)."""
+        """Buffer index of each block coordinate (n, 3), -1 where unallocated (from the frame's table, if any)."""
         if self._table is None:
             return self._hash_find(blocks)
         index = self._table.find(blocks)
@@ -324,6 +333,7 @@ class VoxelMap:
     # -- whole map --------------------------------------------------------------------------------
     def labelled_voxels(self, min_weight: float) -> tuple[np.ndarray, np.ndarray]:
         """World centres (V, 3) and labels (V,) of every labelled voxel integrated with at least ``min_weight``."""
+        self.finish()
         hashmap, res = self.hashmap, self.res
         if hashmap.size() == 0:
             return np.zeros((0, 3)), np.zeros(0, np.int32)
@@ -341,6 +351,7 @@ class VoxelMap:
     def mesh(self, min_weight: float):
         """The TSDF's zero level set where the weight exceeds ``min_weight``, an ``open3d.t.geometry.TriangleMesh``
         (None when empty)."""
+        self.finish()
         if self.hashmap.size() == 0:
             return None
         mesh = self.grid.extract_triangle_mesh(weight_threshold=min_weight)
@@ -348,6 +359,13 @@ class VoxelMap:
 
     def block_count(self) -> int:
         return int(self.hashmap.size())
+
+
+def _timed(call) -> float:
+    """Seconds ``call()`` took."""
+    start = time.perf_counter()
+    call()
+    return time.perf_counter() - start
 
 
 class _BlockTable:
