@@ -860,10 +860,12 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     by_segment = valid_index[np.argsort(valid_labels.astype(np.uint16) if n_segments < 2**16 else valid_labels, kind="stable")]
     splits = np.cumsum(np.bincount(valid_labels, minlength=n_segments + 1))
     # Every segment has a valid point, so no group of reduceat is empty.
-    points = np.take(frame.xyz.reshape(-1, 3), by_segment[splits[0]:], axis=0).astype(np.float64)  # take: 3x faster than [...]
+    points = np.take(frame.xyz.reshape(-1, 3), by_segment[splits[0]:], axis=0)  # float32; take: 3x faster than [...]
     starts = splits[:-1] - splits[0]
-    centroids = np.add.reduceat(points, starts) / np.diff(splits)[:, None]
-    lows, highs = np.minimum.reduceat(points, starts), np.maximum.reduceat(points, starts)
+    # in float64 as each point is added (the sums of float64 copies, without making them)
+    centroids = np.add.reduceat(points, starts, dtype=np.float64) / np.diff(splits)[:, None]
+    lows = np.minimum.reduceat(points, starts).astype(np.float64)
+    highs = np.maximum.reduceat(points, starts).astype(np.float64)
     boxes = ndi.find_objects(labels, max_label=n_segments)
 
     node_order = np.argsort(group_of_node, kind="stable")
@@ -875,9 +877,10 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
         if is_plane[g]:
             # Fitted without the small regions absorbed into the segment; area and RMS over all its points.
             plane = np.append(group_normals[g], group_offsets[g])
-            own = points[starts[sid - 1]:starts[sid - 1] + splits[sid] - splits[sid - 1]]
+            own = points[starts[sid - 1]:starts[sid - 1] + splits[sid] - splits[sid - 1]].astype(np.float64)
             rms = float(np.sqrt(np.mean((own @ plane[:3] + plane[3]) ** 2)))
-            area = float(np.sum(own[:, 2] ** 3) / (frame.intrinsics.fx * frame.intrinsics.fy * abs(plane[3])))
+            depth = own[:, 2]
+            area = float(np.sum(depth * depth * depth) / (frame.intrinsics.fx * frame.intrinsics.fy * abs(plane[3])))
         rows, cols = boxes[sid - 1]
         segments.append(Segment(sid, "plane" if is_plane[g] else "object", int(pixel_count[sid]),
                                 by_segment[splits[sid - 1]:splits[sid]], mean_color[sid], plane, area,
