@@ -588,6 +588,33 @@ void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, co
   scenecut::integrate_tsdf(volume, pkeys, pindex, n, frame, threads);
 }
 
+py::tuple frame_points(const py::object& xyz_obj, const py::object& labels_obj, int stride, double depth_max,
+                       const py::object& pose_obj) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  const ImageSize size = image_size(xyz, "xyz", 1);
+  auto labels = require<std::int32_t>(labels_obj, "labels", {-1, -1}, "(H, W)");
+  same_size(labels, "labels", size, "xyz", "(H, W)");
+  auto pose = require<double>(pose_obj, "camera_to_world", {4, 4}, "(4, 4)");
+  if (stride < 1) throw py::value_error("stride must be >= 1, got " + std::to_string(stride));
+  double rigid[12];
+  for (int i = 0; i < 12; ++i) rigid[i] = finite(pose.data()[i], "camera_to_world");
+  if (std::isnan(depth_max)) throw py::value_error("depth_max must not be NaN");
+  // numpy compares the float32 depths with a Python float in float32
+  const float limit = static_cast<float>(depth_max);
+  scenecut::FramePoints points;
+  {
+    py::gil_scoped_release release;
+    points = scenecut::frame_points(xyz.data(), labels.data(), size.height, size.width, stride, limit, rigid);
+  }
+  const py::ssize_t n = static_cast<py::ssize_t>(points.labels.size());
+  py::array_t<double> world({n, py::ssize_t(3)}), rays({n, py::ssize_t(3)});
+  py::array_t<std::int32_t> out_labels(n);
+  std::copy(points.world.begin(), points.world.end(), world.mutable_data());
+  std::copy(points.rays.begin(), points.rays.end(), rays.mutable_data());
+  std::copy(points.labels.begin(), points.labels.end(), out_labels.mutable_data());
+  return py::make_tuple(world, rays, out_labels);
+}
+
 py::array_t<std::int32_t> frame_blocks(const py::object& depth_obj, const py::object& intrinsic_obj,
                                        const py::object& camera_to_world_obj, double voxel_size, int resolution,
                                        int stride, const py::object& offsets_obj, double depth_max,
@@ -746,6 +773,12 @@ PYBIND11_MODULE(_native, m) {
         "sample: every stride-th pixel's ray in both directions at its depth (H×W float32 metres, 0 none, at most\n"
         "depth_max) plus each of the float32 offsets (clipped to [0, depth_max]), in float32 as VoxelMap.frame_blocks\n"
         "computes it; duplicates removed by marking a box of at most max_mark blocks, else by sorting.");
+  m.def("frame_points", &frame_points, py::arg("xyz"), py::arg("labels"), py::arg("stride"), py::arg("depth_max"),
+        py::arg("camera_to_world"),
+        "(world, rays, labels) of every stride-th pixel (both directions) of an organized float32 (H, W, 3) cloud\n"
+        "whose int32 label is > 0 and depth at most depth_max (compared in float32; NaN: none): its float64 world\n"
+        "point under the (4, 4) camera-to-world pose, its unit viewing ray from the camera centre and its label,\n"
+        "in raster order (the arithmetic of InstanceMap's numpy: x·R[a,0] + y·R[a,1] + z·R[a,2] + t[a]).");
   m.def("ray_labels", &ray_labels, py::arg("label"), py::arg("votes"), py::arg("table"), py::arg("lo"), py::arg("dims"),
         py::arg("points"), py::arg("rays"), py::arg("reach"), py::arg("voxel_size"),
         "(flat, labels) of n world points (n×3 float64) in a fused map: the flat voxel index of each (-1 unallocated,\n"

@@ -238,4 +238,15 @@ struct BlockTable {
 void ray_labels(const VoxelLabels& voxels, const BlockTable& table, const double* points, const double* rays,
                 std::int64_t n, int reach, std::int64_t* flat_out, std::int32_t* label_out);
 
+// The labelled points of every stride-th pixel in both directions (label > 0, depth z <= depth_max in float32)
+// moved to the world by a camera-to-world pose (float64, x·R[a][0] + y·R[a][1] + z·R[a][2] + t[a] in that
+// order), their unit viewing rays ((p - t) / |p - t|, the norm as sqrt(dx² + dy² + dz²)) and labels, in raster
+// order: InstanceMap's numpy arithmetic, in one pass.
+struct FramePoints {
+  std::vector<double> world, rays;
+  std::vector<std::int32_t> labels;
+};
+FramePoints frame_points(const float* xyz, const std::int32_t* labels, int height, int width, int stride,
+                         float depth_max, const double pose[12]);
+
 } // namespace scenecut

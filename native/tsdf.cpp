@@ -13,7 +13,8 @@
 //   kernel spends ~40 ns per voxel on its generic indexers and one parallel task per voxel; this one walks
 //   the voxels block by block, a contiguous range of the blocks per thread;
 // * ray_labels: the labels a frame's points meet along their rays (VoxelMap.labels_at without corners),
-//   through the frame's dense block table.
+//   through the frame's dense block table;
+// * frame_points: a frame's labelled points in the world and their rays.
 #include "scenecut_native.hpp"
 
 #ifdef __FAST_MATH__
@@ -256,6 +257,33 @@ void ray_labels(const VoxelLabels& voxels, const BlockTable& table, const double
       open.resize(still);
     }
   }
+}
+
+FramePoints frame_points(const float* xyz, const std::int32_t* labels, int height, int width, int stride,
+                         float depth_max, const double pose[12]) {
+  FramePoints out;
+  const std::size_t expected = static_cast<std::size_t>((height + stride - 1) / stride) * ((width + stride - 1) / stride);
+  out.world.reserve(3 * expected), out.rays.reserve(3 * expected), out.labels.reserve(expected);
+  for (int row = 0; row < height; row += stride) {
+    for (int col = 0; col < width; col += stride) {
+      const std::int64_t pixel = static_cast<std::int64_t>(row) * width + col;
+      const float* p = xyz + 3 * pixel;
+      if (!(labels[pixel] > 0 && p[2] <= depth_max)) continue;  // NaN: no depth
+      const double x = p[0], y = p[1], z = p[2];
+      double world[3], ray[3];
+      for (int a = 0; a < 3; ++a) {
+        world[a] = x * pose[4 * a] + y * pose[4 * a + 1] + z * pose[4 * a + 2] + pose[4 * a + 3];
+        ray[a] = world[a] - pose[4 * a + 3];
+      }
+      const double norm = std::sqrt(ray[0] * ray[0] + ray[1] * ray[1] + ray[2] * ray[2]);
+      for (int a = 0; a < 3; ++a) {
+        out.world.push_back(world[a]);
+        out.rays.push_back(ray[a] / norm);
+      }
+      out.labels.push_back(labels[pixel]);
+    }
+  }
+  return out;
 }
 
 std::vector<std::int32_t> frame_blocks(const BlockSearch& search) {

@@ -380,15 +380,35 @@ def test_segment_moments_are_each_segments_own():
     assert empty.n.tolist() == [0, 0] and not empty.s.any()
 
 
-def test_frame_points_to_the_world():
-    from scenecut3d.fusion._map import _to_world
+def test_a_frames_points_in_the_world_and_their_rays_are_numpys(seq):
+    """The native pass gives the points, rays and labels numpy's arithmetic gives, bit for bit."""
+    from scenecut3d import _native
 
-    rng = np.random.default_rng(4)
-    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
-    points = rng.normal(size=(1000, 3)).astype(np.float32)
-    world = _to_world(points, rotation, np.array([1.0, -2.0, 0.5]))
-    assert world.dtype == np.float64
-    np.testing.assert_allclose(world, points.astype(np.float64) @ rotation.T + [1.0, -2.0, 0.5], rtol=0, atol=1e-12)
+    scene, pose = seq.scenes[1], seq.poses[1]
+    frame = scene.frame()
+    labels = scene.instances.astype(np.int32)
+    labels[::7, ::5] = 0
+    assert np.isnan(frame.xyz[..., 2]).any()
+    middle = float(np.nanmedian(frame.xyz[..., 2])) + 0.01  # a limit some depths pass and some do not
+    for stride, depth_max in ((2, 6.0), (1, middle), (3, middle)):
+        world, rays, point_labels = _native.frame_points(frame.xyz, labels, stride, depth_max, pose)
+        labels_s = labels[::stride, ::stride].reshape(-1)
+        xyz_s = frame.xyz[::stride, ::stride].reshape(-1, 3)
+        with np.errstate(invalid="ignore"):
+            usable = (labels_s > 0) & (xyz_s[:, 2] <= depth_max)
+        x, y, z = (xyz_s[usable][:, a].astype(np.float64) for a in range(3))
+        expected = np.stack([x * pose[a, 0] + y * pose[a, 1] + z * pose[a, 2] + pose[a, 3] for a in range(3)], axis=1)
+        expected_rays = expected - pose[:3, 3]
+        expected_rays /= np.sqrt(expected_rays[:, 0] ** 2 + expected_rays[:, 1] ** 2 + expected_rays[:, 2] ** 2)[:, None]
+        assert len(world) > 500
+        np.testing.assert_array_equal(world, expected)
+        np.testing.assert_array_equal(rays, expected_rays)
+        np.testing.assert_array_equal(point_labels, labels_s[usable])
+    assert len(world) < (labels_s > 0).sum()  # the limit left points out
+    with pytest.raises(ValueError, match="stride must be >= 1"):
+        _native.frame_points(frame.xyz, labels, 0, 6.0, pose)
+    with pytest.raises(ValueError, match="labels must have shape"):
+        _native.frame_points(frame.xyz, labels[1:], 1, 6.0, pose)
 
 
 @pytest.mark.parametrize("resolution", [2, 8, 16])

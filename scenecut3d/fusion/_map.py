@@ -8,6 +8,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from .. import _native
 from ._associate import FrameSegments, Registry
 from ._config import FusionConfig
 from ._validate import check_pose, check_poses
@@ -216,15 +217,9 @@ class InstanceMap:
             # the map as it was before this frame, at the frame's surface points (the last frame's TSDF
             # integration may still run: it writes no label)
             lap = time.perf_counter()
-            stride = cfg.label_stride
-            labels_s = seg.labels[::stride, ::stride].reshape(-1)
-            xyz_s = frame.xyz[::stride, ::stride].reshape(-1, 3)
-            with np.errstate(invalid="ignore"):
-                usable = (labels_s > 0) & (xyz_s[:, 2] <= cfg.depth_max)  # NaN (invalid) compares False
-            world = _to_world(xyz_s[usable], rotation, translation)
-            seg_of_point = labels_s[usable]
-            rays = world - translation
-            rays /= np.sqrt(rays[:, 0] ** 2 + rays[:, 1] ** 2 + rays[:, 2] ** 2)[:, None]  # np.linalg.norm, faster
+            # every label_stride-th pixel's labelled point within depth_max, in the world, and its viewing ray
+            world, rays, seg_of_point = _native.frame_points(frame.xyz, np.ascontiguousarray(seg.labels, np.int32),
+                                                             cfg.label_stride, cfg.depth_max, pose)
             flat, before = self._voxels.ray_labels(world, rays, reach)
             before = self._registry.resolve(before)
             t_lookup = time.perf_counter() - lap
@@ -340,16 +335,6 @@ class InstanceMap:
 
         self._finish_tsdf()
         return write_map(self, folder)
-
-
-def _to_world(points: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
-    """(n, 3) float64 ``points @ rotation.T + translation``, a coordinate at a time: numpy's matrix product
-    would call OpenBLAS, whose threads then busy-wait on the core the TSDF integrates on."""
-    x, y, z = (points[:, a].astype(np.float64) for a in range(3))
-    world = np.empty((len(points), 3))
-    for a in range(3):
-        world[:, a] = x * rotation[a, 0] + y * rotation[a, 1] + z * rotation[a, 2] + translation[a]
-    return world
 
 
 def fuse(frames, poses, intrinsics=None, config: FusionConfig | None = None, *, depth_scale: float | None = None,
