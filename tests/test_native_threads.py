@@ -95,6 +95,10 @@ def ray_labels_of(xyz, labels):
                               3, 0.02)
 
 
+#: A camera-to-world pose: a turn about y and a step.
+POSE = np.array([[np.cos(0.3), 0.0, np.sin(0.3), 0.5], [0.0, 1.0, 0.0, -0.2], [-np.sin(0.3), 0.0, np.cos(0.3), 1.0],
+                 [0.0, 0.0, 0.0, 1.0]])
+
 CALLS = {
     "integral_normals": lambda xyz, rgb, labels, normals: _native.integral_normals(xyz, 0.02, 10.0, "covariance"),
     "region_moments": lambda xyz, rgb, labels, normals: _native.region_moments(
@@ -112,6 +116,7 @@ CALLS = {
     "read_pcd": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=True),
     "integrate_tsdf": lambda xyz, rgb, labels, normals: tsdf_of(xyz, rgb),
     "ray_labels": lambda xyz, rgb, labels, normals: ray_labels_of(xyz, labels),
+    "frame_points": lambda xyz, rgb, labels, normals: _native.frame_points(xyz, labels, 1, 2.5, POSE),
     "frame_blocks": lambda xyz, rgb, labels, normals: _native.frame_blocks(
         np.nan_to_num(xyz[..., 2], nan=0.0), np.array([[F, 0, CX], [0, F, CY], [0, 0, 1]]), np.eye(4), 0.01, 4, 1,
         np.linspace(-0.02, 0.02, 3, dtype=np.float32), 10.0, 1 << 26),
@@ -224,6 +229,9 @@ def test_gil_is_released_by_every_function(name, inputs, ticks_during):
         call = lambda: _native.frame_blocks(depth, intrinsic, np.eye(4), 0.005, 4, 1, offsets, 10.0, 1 << 26)  # noqa: E731
     elif name == "lccp_segmentation":
         call = lambda: _native.lccp_segmentation(xyz, rgb)  # noqa: E731
+    elif name == "frame_points":  # about a millisecond per frame: 16× the pixels
+        xyz, labels = (np.ascontiguousarray(np.tile(a, (4, 4) + (1,) * (a.ndim - 2))) for a in (xyz, labels))
+        call = lambda: _native.frame_points(xyz, labels, 1, 2.5, POSE)  # noqa: E731
     else:
         call = lambda: CALLS[name](xyz, rgb, labels, normals)  # noqa: E731
     assert ticks_during(call, repeats=3) > 0

@@ -143,7 +143,7 @@ class VoxelMap:
         return index
 
     def tsdf_update(self, blocks: np.ndarray, index: np.ndarray, depth: np.ndarray, color: np.ndarray,
-                    intrinsic: np.ndarray, pose: np.ndarray, threads: int = _THREADS):
+                    intrinsic: np.ndarray, pose: np.ndarray):
         """A call that integrates a depth (metres; 0 or NaN: none) + colour image at a camera-to-world ``pose`` into its
         allocated ``blocks`` (buffer ``index``, :meth:`allocate`).
 
@@ -158,7 +158,7 @@ class VoxelMap:
                      grid.attribute("color").numpy() if self.color else None, np.ascontiguousarray(blocks, np.int32),
                      np.ascontiguousarray(index, np.int64), np.ascontiguousarray(depth, np.float32),
                      np.ascontiguousarray(color, np.uint8) if self.color else None, np.asarray(intrinsic, np.float64),
-                     np.linalg.inv(pose), self.voxel, self.sdf_trunc, self.depth_max, threads)
+                     np.linalg.inv(pose), self.voxel, self.sdf_trunc, self.depth_max, _THREADS)
         return lambda: _native.integrate_tsdf(*arguments)
 
     def integrate_later(self, blocks: np.ndarray, index: np.ndarray, depth: np.ndarray, color: np.ndarray,
