@@ -13,9 +13,10 @@ Generated sequences (``scenecut3d.synthetic.sequence(seed, n_frames)``), per seq
   the id it carries most often; the mean over instances;
 * **cost**: median ms per frame of fusion alone (``InstanceMap.integrate``; its TSDF integration runs on a
   thread of its own, on into the next frame's segmentation) and of the
-  segmentation in the same run, and their ratio; fusion's median CPU time per frame (all threads: on a
-  shared machine steadier than the wall clock); also the mean (which a slow frame, such as one
-  that grows the voxel grid, raises) and both per part;
+  segmentation in the same run, and their ratio; fusion's CPU time per frame (all threads, the TSDF's
+  included; on a shared machine steadier than the wall clock), from a second pass fusing the same
+  segmentations back to back; also the mean (which a slow frame, such as one that grows the voxel
+  grid, raises) and both per part;
 * **pipeline** (``--pipeline-rounds``): wall ms per frame of the whole job on the same sequences,
   segmentation alone (``SceneCut.stream``) against fusion one frame at a time and streamed
   (``InstanceMap.stream``, as ``fuse`` and the CLI run it); the difference is what fusion adds.
