@@ -534,7 +534,7 @@ py::dict mean_pb_hierarchy_of_maps(const py::object& strength_obj, const py::obj
 void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, const py::object& color_obj,
                     const py::object& keys_obj, const py::object& index_obj, const py::object& depth_obj,
                     const py::object& rgb_obj, const py::object& intrinsic_obj, const py::object& world_to_camera_obj,
-                    double voxel_size, double sdf_trunc, double depth_max, int threads) {
+                    double voxel_size, double sdf_trunc, double depth_max, int threads, const py::object& fresh_obj) {
   auto tsdf = require_buffer<float>(tsdf_obj, "tsdf", {-1, -1, -1, -1, 1}, "(capacity, r, r, r, 1)");
   const py::ssize_t capacity = tsdf.shape(0), r = tsdf.shape(1);
   if (r < 1 || r > 64 || tsdf.shape(2) != r || tsdf.shape(3) != r)
@@ -548,6 +548,8 @@ void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, co
     color = require_buffer<float>(color_obj, "color", {capacity, r, r, r, 3}, (block_shape + "3) as tsdf").c_str());
   auto keys = require<std::int32_t>(keys_obj, "keys", {-1, 3}, "(n, 3)");
   auto index = require<std::int64_t>(index_obj, "index", {keys.shape(0)}, "(n,) as keys");
+  py::array_t<std::uint8_t, py::array::c_style> fresh;
+  if (!fresh_obj.is_none()) fresh = require<std::uint8_t>(fresh_obj, "fresh", {keys.shape(0)}, "(n,) as keys");
   auto depth = require<float>(depth_obj, "depth", {-1, -1}, "(H, W)");
   const ImageSize size = image_size(depth, "depth", 1);
   py::array_t<std::uint8_t, py::array::c_style> rgb;
@@ -585,7 +587,8 @@ void integrate_tsdf(const py::object& tsdf_obj, const py::object& weight_obj, co
       if (pkeys[3 * b + a] < -(1 << 24) || pkeys[3 * b + a] > (1 << 24))
         throw std::invalid_argument("keys[" + std::to_string(b) + "] is beyond 2**24 blocks from the origin");
   }
-  scenecut::integrate_tsdf(volume, pkeys, pindex, n, frame, threads);
+  const std::uint8_t* pfresh = fresh_obj.is_none() ? nullptr : fresh.data();
+  scenecut::integrate_tsdf(volume, pkeys, pindex, pfresh, n, frame, threads);
 }
 
 py::tuple frame_points(const py::object& xyz_obj, const py::object& labels_obj, int stride, double depth_max,
@@ -762,10 +765,12 @@ PYBIND11_MODULE(_native, m) {
   m.def("integrate_tsdf", &integrate_tsdf, py::arg("tsdf"), py::arg("weight"), py::arg("color"), py::arg("keys"),
         py::arg("index"), py::arg("depth"), py::arg("rgb"), py::arg("intrinsic"), py::arg("world_to_camera"),
         py::arg("voxel_size"), py::arg("sdf_trunc"), py::arg("depth_max"), py::arg("threads") = 1,
-        "Integrate a depth (H×W float32 metres, 0 none) and colour (H×W×3 uint8, or None) frame into the blocks\n"
-        "keys (n×3 int32) at buffer indices index (n int64, distinct) of an Open3D VoxelBlockGrid, in place: its\n"
-        "tsdf, weight and color (or None) attributes as numpy views (capacity, r, r, r, channels) float32. The\n"
-        "arithmetic of VoxelBlockGrid.integrate (depth scale 1); world_to_camera is the 4×4 extrinsic.");
+        py::arg("fresh") = py::none(),
+        "Integrate a depth (H×W float32 metres, 0 or NaN none) and colour (H×W×3 uint8, or None) frame into the\n"
+        "blocks keys (n×3 int32) at buffer indices index (n int64, distinct) of an Open3D VoxelBlockGrid, in place:\n"
+        "its tsdf, weight and color (or None) attributes as numpy views (capacity, r, r, r, channels) float32. The\n"
+        "arithmetic of VoxelBlockGrid.integrate (depth scale 1); world_to_camera is the 4×4 extrinsic. fresh (n\n"
+        "uint8, or None): blocks zeroed first (just allocated).");
   m.def("frame_blocks", &frame_blocks, py::arg("depth"), py::arg("intrinsic"), py::arg("camera_to_world"),
         py::arg("voxel_size"), py::arg("resolution"), py::arg("stride"), py::arg("offsets"), py::arg("depth_max"),
         py::arg("max_mark"),

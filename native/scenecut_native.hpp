@@ -192,8 +192,9 @@ struct DepthFrame {
 
 // Integrates the frame into the n_blocks blocks with coordinates keys (n×3) at buffer indices index
 // (distinct, in [0, capacity)) as Open3D's VoxelBlockGrid.integrate does, on up to `threads` threads.
+// fresh (n_blocks flags, or null): blocks whose TSDF, weight and colour are zeroed before they are integrated.
 void integrate_tsdf(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index,
-                    std::int64_t n_blocks, const DepthFrame& frame, int threads);
+                    const std::uint8_t* fresh, std::int64_t n_blocks, const DepthFrame& frame, int threads);
 
 // What VoxelMap.frame_blocks searches: a depth image (H×W float32 metres, 0 none) seen from camera_to_world
 // (rows of [R | t]), sampled at every stride-th pixel in both directions, n_offsets depths along each ray around

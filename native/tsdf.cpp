@@ -149,14 +149,19 @@ struct VoxelUpdate {
   }
 };
 
-void integrate_range(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index, std::int64_t begin,
-                     std::int64_t end, const DepthFrame& frame) {
+void integrate_range(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index,
+                     const std::uint8_t* fresh, std::int64_t begin, std::int64_t end, const DepthFrame& frame) {
   const int r = volume.resolution;
   const std::int64_t r3 = static_cast<std::int64_t>(r) * r * r;
   const VoxelUpdate update(volume, frame);
   const float scale = volume.voxel_size;
   for (std::int64_t b = begin; b < end; ++b) {
     const std::int64_t base = index[b] * r3;
+    if (fresh && fresh[b]) {  // a block just allocated: Open3D does not promise zeroed buffers
+      std::fill(volume.tsdf + base, volume.tsdf + base + r3, 0.0f);
+      std::fill(volume.weight + base, volume.weight + base + r3, 0.0f);
+      if (volume.color) std::fill(volume.color + 3 * base, volume.color + 3 * (base + r3), 0.0f);
+    }
     const int x0 = keys[3 * b] * r, y0 = keys[3 * b + 1] * r, z0 = keys[3 * b + 2] * r;
     for (int zv = 0; zv < r; ++zv) {
       const float z = static_cast<float>(z0 + zv) * scale;
@@ -178,13 +183,13 @@ void integrate_range(const TsdfVolume& volume, const std::int32_t* keys, const s
 } // namespace
 
 void integrate_tsdf(const TsdfVolume& volume, const std::int32_t* keys, const std::int64_t* index,
-                    std::int64_t n_blocks, const DepthFrame& frame, int threads) {
+                    const std::uint8_t* fresh, std::int64_t n_blocks, const DepthFrame& frame, int threads) {
   const std::int64_t parts = std::max<std::int64_t>(1, std::min<std::int64_t>(threads, n_blocks / 256));
   std::vector<std::thread> workers;
   for (std::int64_t p = 1; p < parts; ++p)
-    workers.emplace_back(integrate_range, std::cref(volume), keys, index, n_blocks * p / parts,
+    workers.emplace_back(integrate_range, std::cref(volume), keys, index, fresh, n_blocks * p / parts,
                          n_blocks * (p + 1) / parts, std::cref(frame));
-  integrate_range(volume, keys, index, 0, n_blocks / parts, frame);
+  integrate_range(volume, keys, index, fresh, 0, n_blocks / parts, frame);
   for (auto& worker : workers) worker.join();
 }
 

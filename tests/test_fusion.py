@@ -251,6 +251,32 @@ def test_tsdf_integration_is_open3ds(seq, color, resolution):
                                       theirs.attribute("color").numpy()[reference])
 
 
+def test_blocks_just_allocated_are_zeroed_by_their_integration(seq):
+    """Open3D does not promise zeroed buffers: the integration zeroes the TSDF, weight and colour of the blocks
+    allocate() just activated (and only those), allocate() their label channels."""
+    from scenecut3d.fusion._voxels import VoxelMap
+
+    frame, pose = seq.scenes[0].frame(), seq.poses[0]
+    k = frame.intrinsics.matrix
+    grids = []
+    for garbage, zero_fresh in ((False, True), (True, True), (True, False)):
+        voxels = VoxelMap(CONFIG.voxel_size, CONFIG.sdf_trunc, CONFIG.depth_max)
+        blocks = voxels.frame_blocks(frame.depth, k, pose)
+        index, fresh = voxels.allocate(blocks)
+        assert fresh.all() and not voxels._channel("label")[index].any() and not voxels._channel("votes")[index].any()
+        if garbage:
+            for name in ("tsdf", "weight", "color"):
+                voxels.grid.attribute(name).numpy()[index] = 7.0
+        voxels.tsdf_update(blocks, index, fresh if zero_fresh else np.zeros_like(fresh), frame.depth, frame.color, k,
+                           pose)()
+        grids.append([voxels.grid.attribute(a).numpy()[index] for a in ("tsdf", "weight", "color")])
+        assert not voxels.allocate(blocks)[1].any()  # allocated now: nothing fresh
+    assert (grids[0][1] > 0).sum() > 1000 and (grids[0][1] == 0).sum() > 1000  # integrated voxels and others
+    for clean, zeroed, kept in zip(*grids):
+        np.testing.assert_array_equal(zeroed, clean)
+        assert (kept == 7.0).any() and not np.array_equal(kept, clean)
+
+
 def test_nan_depth_is_no_depth(seq):
     """A frame's depth goes to the block search and the TSDF as the Frame holds it: NaN where there is none."""
     from scenecut3d.fusion._voxels import VoxelMap

@@ -230,11 +230,11 @@ class InstanceMap:
                        "wait": time.perf_counter() - lap}
             lap = time.perf_counter()
             capacity = self._voxels.hashmap.capacity()
-            index_of_blocks = self._voxels.allocate(blocks)
+            index_of_blocks, fresh = self._voxels.allocate(blocks)
             # the TSDF integrates on a thread of its own while the instance field is worked out here, and on
             # after this call returns (it writes only the TSDF, weight and colour channels)
-            tsdf = self._voxels.integrate_later(blocks, index_of_blocks, depth, frame.color, frame.intrinsics.matrix,
-                                                pose)
+            tsdf = self._voxels.integrate_later(blocks, index_of_blocks, fresh, depth, frame.color,
+                                                frame.intrinsics.matrix, pose)
             self._tsdf = tsdf, timings, index
             timings["allocate"] = time.perf_counter() - lap
 

@@ -114,14 +114,17 @@ class VoxelMap:
                                     np.asarray(pose, np.float64), self.voxel, self.res, max(1, self.res // 2),
                                     offsets, self.depth_max, _MAX_MARK)
 
-    def allocate(self, blocks: np.ndarray) -> np.ndarray:
-        """Buffer index of each of a frame's ``blocks`` (:meth:`frame_blocks`), activating (zeroed) those the map lacks.
+    def allocate(self, blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(buffer index, whether just activated) of each of a frame's ``blocks`` (:meth:`frame_blocks`), activating
+        those the map lacks.
 
-        The only step that changes the hash map: when it grows, every block moves (the frame's table follows).
+        The only step that changes the hash map: when it grows, every block moves (the frame's table follows). The
+        activated blocks' label channels are zeroed here, their TSDF, weight and colour by :meth:`tsdf_update`
+        (Open3D does not promise zeroed buffers).
         """
         self.finish()  # a growing hash map moves every block
         if not len(blocks):
-            return np.zeros(0, np.int64)
+            return np.zeros(0, np.int64), np.zeros(0, bool)
         capacity = self.hashmap.capacity()
         index = self._find(blocks)
         new = index < 0
@@ -136,16 +139,16 @@ class VoxelMap:
             added, _ = self.hashmap.activate(self.o3c.Tensor(np.ascontiguousarray(blocks[new])))
             index[new] = added.numpy()
             self._keys, self._index = np.concatenate([self._keys, blocks[new]]), np.concatenate([self._index, index[new]])
-            for name in self._attributes:  # Open3D does not promise zeroed buffers
+            for name in ("label", "votes"):
                 self.grid.attribute(name).numpy()[index[new]] = 0
             if self._table is not None:
                 self._table.put(blocks[new], index[new])
-        return index
+        return index, new
 
-    def tsdf_update(self, blocks: np.ndarray, index: np.ndarray, depth: np.ndarray, color: np.ndarray,
-                    intrinsic: np.ndarray, pose: np.ndarray):
+    def tsdf_update(self, blocks: np.ndarray, index: np.ndarray, fresh: np.ndarray, depth: np.ndarray,
+                    color: np.ndarray, intrinsic: np.ndarray, pose: np.ndarray):
         """A call that integrates a depth (metres; 0 or NaN: none) + colour image at a camera-to-world ``pose`` into its
-        allocated ``blocks`` (buffer ``index``, :meth:`allocate`).
+        allocated ``blocks`` (buffer ``index`` and ``fresh``, the blocks just activated, from :meth:`allocate`).
 
         The call runs :func:`scenecut3d._native.integrate_tsdf`, Open3D's arithmetic in about half the time of
         the grid's own ``VoxelBlockGrid.integrate`` (the same weights, distances within 1e-6), without the GIL.
@@ -158,17 +161,18 @@ class VoxelMap:
                      grid.attribute("color").numpy() if self.color else None, np.ascontiguousarray(blocks, np.int32),
                      np.ascontiguousarray(index, np.int64), np.ascontiguousarray(depth, np.float32),
                      np.ascontiguousarray(color, np.uint8) if self.color else None, np.asarray(intrinsic, np.float64),
-                     np.linalg.inv(pose), self.voxel, self.sdf_trunc, self.depth_max, _THREADS)
+                     np.linalg.inv(pose), self.voxel, self.sdf_trunc, self.depth_max, _THREADS,
+                     np.ascontiguousarray(fresh, np.uint8))
         return lambda: _native.integrate_tsdf(*arguments)
 
-    def integrate_later(self, blocks: np.ndarray, index: np.ndarray, depth: np.ndarray, color: np.ndarray,
-                        intrinsic: np.ndarray, pose: np.ndarray) -> Future:
+    def integrate_later(self, blocks: np.ndarray, index: np.ndarray, fresh: np.ndarray, depth: np.ndarray,
+                        color: np.ndarray, intrinsic: np.ndarray, pose: np.ndarray) -> Future:
         """:meth:`tsdf_update` run on the map's own thread; its future gives the seconds it took.
 
         Until it is done, :meth:`allocate`, :meth:`labelled_voxels` and :meth:`mesh` wait for it (:meth:`finish`);
         the label channels may be read and voted on meanwhile.
         """
-        call = self.tsdf_update(blocks, index, depth, color, intrinsic, pose)
+        call = self.tsdf_update(blocks, index, fresh, depth, color, intrinsic, pose)
         self.finish()
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="scenecut3d-tsdf")
@@ -186,7 +190,7 @@ class VoxelMap:
         """Integrate a depth (metres; 0 or NaN: none) + colour image at a camera-to-world ``pose`` into its ``blocks``
         (:meth:`frame_blocks`), allocating those the map lacks (:meth:`allocate`, then :meth:`tsdf_update`)."""
         if len(blocks):
-            self.tsdf_update(blocks, self.allocate(blocks), depth, color, intrinsic, pose)()
+            self.tsdf_update(blocks, *self.allocate(blocks), depth, color, intrinsic, pose)()
 
     def _channel(self, name: str) -> np.ndarray:
         """(capacity, r, r, r) view of an int32 channel (fetched anew: the buffers move when the grid grows)."""
