@@ -172,8 +172,8 @@ class VoxelMap:
         Until it is done, :meth:`allocate`, :meth:`labelled_voxels` and :meth:`mesh` wait for it (:meth:`finish`);
         the label channels may be read and voted on meanwhile.
         """
-        call = self.tsdf_update(blocks, index, fresh, depth, color, intrinsic, pose)
         self.finish()
+        call = self.tsdf_update(blocks, index, fresh, depth, color, intrinsic, pose)
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="scenecut3d-tsdf")
         self._pending = self._pool.submit(_timed, call)
