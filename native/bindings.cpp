@@ -226,6 +226,80 @@ py::dict region_moments(const py::object& xyz_obj, const py::object& normals_obj
   return result;
 }
 
+void keep_plane_inliers(const py::object& labels_obj, const py::object& xyz_obj, const py::object& planes_obj,
+                        double max_distance) {
+  auto labels = require_buffer<std::int32_t>(labels_obj, "labels", {-1, -1}, "(H, W)");
+  const ImageSize size = image_size(labels, "labels", 1);
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  same_size(xyz, "xyz", size, "labels", "(H, W, 3)");
+  auto planes = require<float>(planes_obj, "planes", {-1, 4}, "(P, 4)");
+  if (std::isnan(max_distance)) throw py::value_error("max_distance must not be NaN");
+  std::int32_t* pl = labels.mutable_data();
+  const std::int64_t n_planes = planes.shape(0);
+  std::ptrdiff_t bad;
+  {
+    py::gil_scoped_release release;
+    bad = scenecut::keep_plane_inliers(pl, xyz.data(), size.pixels(), planes.data(), n_planes,
+                                       static_cast<float>(max_distance));
+  }
+  if (bad >= 0)
+    throw py::value_error("labels must be in [0, P=" + std::to_string(n_planes) + "], got " + std::to_string(pl[bad]) +
+                          " at pixel (" + std::to_string(bad / size.width) + ", " + std::to_string(bad % size.width) + ")");
+}
+
+py::dict segment_table(const py::object& labels_obj, std::int64_t n_segments, const py::object& xyz_obj,
+                       const py::object& valid_obj, const py::object& color_obj, const py::object& planes_obj) {
+  auto labels = require<std::int32_t>(labels_obj, "labels", {-1, -1}, "(H, W)");
+  const ImageSize size = image_size(labels, "labels", 1);
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  auto valid = require<bool>(valid_obj, "valid", {-1, -1}, "(H, W)");
+  auto color = require<std::uint8_t>(color_obj, "color", {-1, -1, 3}, "(H, W, 3)");
+  same_size(xyz, "xyz", size, "labels", "(H, W, 3)");
+  same_size(valid, "valid", size, "labels", "(H, W)");
+  same_size(color, "color", size, "labels", "(H, W, 3)");
+  if (n_segments < 0 || n_segments > static_cast<std::int64_t>(size.pixels()))
+    throw py::value_error("n_segments must be in [0, H*W = " + std::to_string(size.pixels()) + "], got " +
+                          std::to_string(n_segments));
+  auto planes = require<double>(planes_obj, "planes", {n_segments, 4}, "(n_segments, 4)");
+  const std::int32_t* pl = labels.data();
+  const std::uint8_t* pv = reinterpret_cast<const std::uint8_t*>(valid.data());
+  std::int64_t n_points = 0;
+  std::ptrdiff_t bad;
+  {
+    py::gil_scoped_release release;
+    bad = scenecut::segment_point_count(pl, pv, size.pixels(), n_segments, &n_points);
+  }
+  if (bad >= 0)
+    throw py::value_error("labels must be in [0, n_segments=" + std::to_string(n_segments) + "], got " +
+                          std::to_string(pl[bad]) + " at pixel (" + std::to_string(bad / size.width) + ", " +
+                          std::to_string(bad % size.width) + ")");
+  const py::ssize_t n = static_cast<py::ssize_t>(n_segments);
+  py::array_t<std::int64_t> pixel_count(n + 1), color_sum({n + 1, py::ssize_t(3)}), box({n, py::ssize_t(4)}),
+      point_start(n + 1), indices(static_cast<py::ssize_t>(n_points));
+  py::array_t<double> sum_x({n, py::ssize_t(3)}), plane_sq(n), sum_z3(n);
+  py::array_t<float> low({n, py::ssize_t(3)}), high({n, py::ssize_t(3)});
+  const scenecut::SegmentTableOut out{pixel_count.mutable_data(), color_sum.mutable_data(), box.mutable_data(),
+                                      point_start.mutable_data(), indices.mutable_data(), sum_x.mutable_data(),
+                                      low.mutable_data(), high.mutable_data(), plane_sq.mutable_data(),
+                                      sum_z3.mutable_data()};
+  {
+    py::gil_scoped_release release;
+    scenecut::segment_table(pl, pv, xyz.data(), color.data(), planes.data(), size.height, size.width, n_segments, out);
+  }
+  py::dict result;
+  result["pixel_count"] = pixel_count;
+  result["color_sum"] = color_sum;
+  result["box"] = box;
+  result["point_start"] = point_start;
+  result["indices"] = indices;
+  result["sum_x"] = sum_x;
+  result["low"] = low;
+  result["high"] = high;
+  result["plane_sq"] = plane_sq;
+  result["sum_z3"] = sum_z3;
+  return result;
+}
+
 py::array_t<std::uint8_t> organized_edges(const py::object& xyz_obj, const py::object& rgb_obj,
                                           const py::object& normals_obj, double depth_discontinuity,
                                           int max_search_neighbors, int edge_types, double hc_canny_low,
@@ -722,6 +796,19 @@ PYBIND11_MODULE(_native, m) {
         "sum_image [R,5] (sum of u, v, u^2, uv, v^2; u the column, v the row) over finite xyz.\n"
         "labels int32 (H, W): -1 ignores a pixel, other values must be in [0, n_regions);\n"
         "n_regions <= max(H*W, 2**20).");
+  m.def("keep_plane_inliers", &keep_plane_inliers, py::arg("labels"), py::arg("xyz"), py::arg("planes"),
+        py::arg("max_distance"),
+        "In place: zero the int32 (H, W) labels (1 + index into the float32 (P, 4) planes n.x + d = 0; 0 none) of\n"
+        "the pixels whose float32 point is farther than max_distance (compared in float32) from their plane, or\n"
+        "has no point (NaN); numpy's float32 arithmetic (products summed in order, then d).");
+  m.def("segment_table", &segment_table, py::arg("labels"), py::arg("n_segments"), py::arg("xyz"), py::arg("valid"),
+        py::arg("color"), py::arg("planes"),
+        "Per-segment table of an int32 (H, W) labelling with labels in [0, n_segments], segments 1 .. n, in one pass:\n"
+        "pixel_count [n+1] and color_sum [n+1,3] (int64, of the uint8 colour) per label; box [n,4] x0, y0, x1, y1\n"
+        "(ends exclusive); indices: the flat index of every valid pixel labelled >= 1, grouped by label (raster\n"
+        "order within), segment s's at point_start[s-1] : point_start[s]; over those points sum_x [n,3] (float64,\n"
+        "in raster order), low, high [n,3] (float32), sum_z3 [n] and plane_sq [n], the sum of squared distances\n"
+        "n.x + d to the float64 planes [n,4] (n_segments, 4) whose first entry is finite (NaN: none, 0).");
   m.def("organized_edges", &organized_edges, py::arg("xyz"), py::arg("rgb"), py::arg("normals"),
         py::arg("depth_discontinuity") = 0.02, py::arg("max_search_neighbors") = 50,
         py::arg("edge_types") = scenecut::EDGE_ALL, py::arg("hc_canny_low") = 0.4, py::arg("hc_canny_high") = 1.1,

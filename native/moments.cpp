@@ -1,9 +1,11 @@
 // Per-region first and second moments of points, normals, colours and pixel coordinates, and Σz³,
-// in one pass.
+// in one pass; and the per-segment table of a labelled frame.
 #include "scenecut_native.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 namespace scenecut {
 
@@ -76,6 +78,92 @@ std::ptrdiff_t region_moments(const float* xyz, const float* normals, const floa
     std::memcpy(out.sum_image + 5 * r, a.image, sizeof a.image);
     write_sym(out.sum_xx + 9 * r, a.xx);
     write_sym(out.sum_nn + 9 * r, a.nn);
+  }
+  return -1;
+}
+
+std::ptrdiff_t segment_point_count(const std::int32_t* labels, const std::uint8_t* valid, std::size_t pixels,
+                                   std::int64_t n_segments, std::int64_t* count) {
+  *count = 0;
+  for (std::size_t i = 0; i < pixels; ++i) {
+    const std::int32_t label = labels[i];
+    if (label < 0 || static_cast<std::int64_t>(label) > n_segments) return static_cast<std::ptrdiff_t>(i);
+    *count += (label > 0) & (valid[i] != 0);
+  }
+  return -1;
+}
+
+void segment_table(const std::int32_t* labels, const std::uint8_t* valid, const float* xyz, const std::uint8_t* color,
+                   const double* planes, std::size_t height, std::size_t width, std::int64_t n_segments,
+                   const SegmentTableOut& out) {
+  const std::size_t n = static_cast<std::size_t>(n_segments);
+  std::fill(out.pixel_count, out.pixel_count + n + 1, 0);
+  std::fill(out.color_sum, out.color_sum + 3 * (n + 1), 0);
+  std::fill(out.sum_x, out.sum_x + 3 * n, 0.0);
+  std::fill(out.plane_sq, out.plane_sq + n, 0.0);
+  std::fill(out.sum_z3, out.sum_z3 + n, 0.0);
+  std::fill(out.low, out.low + 3 * n, std::numeric_limits<float>::infinity());
+  std::fill(out.high, out.high + 3 * n, -std::numeric_limits<float>::infinity());
+  for (std::size_t s = 0; s < n; ++s) {
+    out.box[4 * s] = static_cast<std::int64_t>(width);
+    out.box[4 * s + 1] = static_cast<std::int64_t>(height);
+    out.box[4 * s + 2] = out.box[4 * s + 3] = 0;
+  }
+  std::vector<std::int64_t> points(n + 1, 0);  // valid points of each label
+  for (std::size_t v = 0; v < height; ++v) {
+    for (std::size_t u = 0; u < width; ++u) {
+      const std::size_t i = v * width + u;
+      const std::size_t label = static_cast<std::size_t>(labels[i]);
+      ++out.pixel_count[label];
+      for (int c = 0; c < 3; ++c) out.color_sum[3 * label + c] += color[3 * i + c];
+      if (label == 0) continue;
+      std::int64_t* box = out.box + 4 * (label - 1);
+      box[0] = std::min<std::int64_t>(box[0], static_cast<std::int64_t>(u));
+      box[1] = std::min<std::int64_t>(box[1], static_cast<std::int64_t>(v));
+      box[2] = std::max<std::int64_t>(box[2], static_cast<std::int64_t>(u) + 1);
+      box[3] = std::max<std::int64_t>(box[3], static_cast<std::int64_t>(v) + 1);
+      if (!valid[i]) continue;
+      ++points[label];
+      const float* p = xyz + 3 * i;
+      const std::size_t s = label - 1;
+      for (int a = 0; a < 3; ++a) {
+        out.sum_x[3 * s + a] += static_cast<double>(p[a]);
+        out.low[3 * s + a] = std::min(out.low[3 * s + a], p[a]);
+        out.high[3 * s + a] = std::max(out.high[3 * s + a], p[a]);
+      }
+      const double x = p[0], y = p[1], z = p[2];
+      out.sum_z3[s] += z * z * z;
+      const double* plane = planes + 4 * s;
+      if (std::isfinite(plane[0])) {
+        const double r = x * plane[0] + y * plane[1] + z * plane[2] + plane[3];
+        out.plane_sq[s] += r * r;
+      }
+    }
+  }
+  // Counting sort of the valid points by label, raster order kept within each label.
+  out.point_start[0] = 0;
+  for (std::size_t s = 1; s <= n; ++s) out.point_start[s] = out.point_start[s - 1] + points[s];
+  std::vector<std::int64_t> next(out.point_start, out.point_start + n);
+  const std::size_t pixels = height * width;
+  for (std::size_t i = 0; i < pixels; ++i) {
+    const std::int32_t label = labels[i];
+    if (label > 0 && valid[i]) out.indices[next[static_cast<std::size_t>(label) - 1]++] = static_cast<std::int64_t>(i);
+  }
+}
+
+std::ptrdiff_t keep_plane_inliers(std::int32_t* labels, const float* xyz, std::size_t pixels, const float* planes,
+                                  std::int64_t n_planes, float max_distance) {
+  for (std::size_t i = 0; i < pixels; ++i)
+    if (labels[i] < 0 || static_cast<std::int64_t>(labels[i]) > n_planes) return static_cast<std::ptrdiff_t>(i);
+  for (std::size_t i = 0; i < pixels; ++i) {
+    if (labels[i] == 0) continue;
+    const float* plane = planes + 4 * (labels[i] - 1);
+    const float* p = xyz + 3 * i;
+    float distance = p[0] * plane[0];
+    distance += p[1] * plane[1];
+    distance += p[2] * plane[2];
+    distance += plane[3];
+    if (!(std::fabs(distance) <= max_distance)) labels[i] = 0;  // NaN (no point): no inlier
   }
   return -1;
 }

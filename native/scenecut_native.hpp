@@ -62,6 +62,36 @@ std::ptrdiff_t region_moments(const float* xyz, const float* normals, const floa
                               const std::int32_t* labels, std::size_t height, std::size_t width,
                               std::int64_t n_regions, const MomentsOut& out);
 
+// Per-segment table of a labelled frame (segmentation.assemble_segmentation), in one pass plus a
+// counting sort. Segments are the labels 1 .. n; label 0 pixels count in pixel_count[0] only.
+struct SegmentTableOut {
+  std::int64_t* pixel_count;  // [n+1] pixels of each label
+  std::int64_t* color_sum;    // [n+1,3] sums of the uint8 colour channels
+  std::int64_t* box;          // [n,4] x0, y0, x1, y1 (ends exclusive) of the pixels of segment s at row s-1
+  std::int64_t* point_start;  // [n+1] points of segment s at indices[point_start[s-1] : point_start[s]]
+  std::int64_t* indices;      // [points] flat pixel index of every valid pixel labelled >= 1, grouped by label, raster order within
+  double* sum_x;              // [n,3] float64 sums of the valid points, in raster order
+  float* low;                 // [n,3] smallest coordinate of the valid points
+  float* high;                // [n,3] largest
+  double* plane_sq;           // [n] Σ (n·x + d)² over the valid points, for rows of planes[] that are finite (else 0)
+  double* sum_z3;             // [n] Σ z³ over the valid points
+};
+
+// Zeroes, in place, the labels (1 + plane index; 0 none) of the pixels farther than max_distance from their
+// plane (|n·x + d| in float32, the products summed in order: numpy's float32 einsum) or without a point.
+// Returns -1, or the flat index of the first label outside [0, n_planes] (then nothing is changed).
+std::ptrdiff_t keep_plane_inliers(std::int32_t* labels, const float* xyz, std::size_t pixels, const float* planes,
+                                  std::int64_t n_planes, float max_distance);
+
+// Counts the valid points labelled >= 1 (the size of SegmentTableOut::indices); -1 as region_moments' check.
+std::ptrdiff_t segment_point_count(const std::int32_t* labels, const std::uint8_t* valid, std::size_t pixels,
+                                   std::int64_t n_segments, std::int64_t* count);
+
+// Fills the table; labels were checked by segment_point_count. planes: [n,4] float64 (n·x + d = 0).
+void segment_table(const std::int32_t* labels, const std::uint8_t* valid, const float* xyz, const std::uint8_t* color,
+                   const double* planes, std::size_t height, std::size_t width, std::int64_t n_segments,
+                   const SegmentTableOut& out);
+
 // ---- 3. organized edges (edges.cpp) --------------------------------------------------------------
 constexpr int EDGE_NAN_BOUNDARY = 1;
 constexpr int EDGE_OCCLUDING = 2;

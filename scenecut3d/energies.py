@@ -14,6 +14,7 @@ import cv2
 import higra as hg
 import numpy as np
 
+from . import _native
 from .config import SceneCutConfig
 from .frame import Frame
 from .geometry import RegionMoments, detect_planes, region_moments
@@ -23,12 +24,20 @@ from .sensor import axial_noise
 __all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone", "large_enough_plane", "visible_area", "flat_enough", "image_spread"]
 
 
+#: Pixels per block of OpenCV's vector code, or a multiple of it (4 to 16 float32 lanes).
+_HSV_BLOCK = 64
+
+
 def hsv_cone(rgb: np.ndarray) -> np.ndarray:
     """(…, 3) uint8 RGB → (…, 3) float32 HSV cone coordinates ``(s cos 2πh, s sin 2πh, v)``, so hue wraps around."""
     rgb = np.asarray(rgb)
-    flat = np.array(rgb.reshape(-1, 1, 3), dtype=np.float32, order="C")
-    flat *= np.float32(1 / 255)
-    hsv = cv2.cvtColor(flat, cv2.COLOR_RGB2HSV).reshape(-1, 3)
+    n = rgb.size // 3
+    # One row padded to a multiple of _HSV_BLOCK pixels: OpenCV converts every pixel with its vector
+    # code, so a colour's HSV does not depend on where it lies (its scalar code for a row's remainder
+    # can differ by an ulp of hue), at 15 times the speed of one pixel per row.
+    row = np.zeros((1, -(-n // _HSV_BLOCK) * _HSV_BLOCK, 3), dtype=np.float32)
+    np.multiply(rgb.reshape(-1, 3), np.float32(1 / 255), out=row[0, :n], dtype=np.float32)
+    hsv = cv2.cvtColor(row, cv2.COLOR_RGB2HSV)[0, :n]
     # np.deg2rad's float32 product x·(π/180): equal to it on every finite float32 (checked), without its slower loop.
     hue = hsv[:, 0] * np.float32(np.float32(np.pi) / np.float32(180))
     cone = np.empty_like(hsv)
@@ -255,14 +264,8 @@ def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels
     the upsampling adds (a few such pixels 10 cm off make a table too rough to be a plane).
     """
     if len(planes):
-        # Only labelled pixels are tested: (N, 3) rows of the same float32 values take einsum's same path.
-        inliers = np.flatnonzero(labels)
-        plane = np.take(planes.astype(np.float32), labels.ravel()[inliers] - 1, axis=0)
-        with np.errstate(invalid="ignore"):  # no depth: no inlier
-            near = np.abs(np.einsum("ni,ni->n", np.take(frame.xyz.reshape(-1, 3), inliers, axis=0), plane[:, :3])
-                          + plane[:, 3]) <= config.sigma_d
-        labels = labels.copy()
-        labels.ravel()[inliers[~near]] = 0
+        labels = np.array(labels, dtype=np.int32, order="C")
+        _native.keep_plane_inliers(labels, frame.xyz, planes.astype(np.float32), config.sigma_d)
     pieces = region_moments(frame.xyz, normals, colors, labels - 1, len(planes))
     group = _merge_coplanar(pieces, planes, config)
     n_groups = int(group.max()) + 1 if len(group) else 0

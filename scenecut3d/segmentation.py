@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import ndimage as ndi
 
+from . import _native
 from ._validate import positive_number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
@@ -846,45 +847,33 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     if unassigned.any() and n_segments:
         labels = labels[tuple(ndi.distance_transform_edt(unassigned, return_distances=False, return_indices=True))]
 
-    flat_labels = labels.ravel().astype(np.intp)  # bincount's index type, converted once
-    pixel_count = np.bincount(flat_labels, minlength=n_segments + 1)
-    # Sums of integers, exact in any order: 8 interleaved partial sums per segment, so that bincount's
-    # additions into one bin (neighbouring pixels share a label) do not wait for each other.
-    lanes = flat_labels * 8 + (np.arange(len(flat_labels)) & 7)
-    color_sum = np.stack([np.bincount(lanes, weights=c, minlength=8 * (n_segments + 1)).reshape(-1, 8).sum(axis=1)
-                          for c in frame.color.reshape(-1, 3).T], axis=1)
-    mean_color = np.rint(color_sum / np.maximum(pixel_count, 1)[:, None]).astype(np.uint8)
-    valid_index = np.flatnonzero(frame.valid.ravel())
-    valid_labels = flat_labels[valid_index]
-    # Stable sort of the labels: numpy's radix sort for 16-bit keys, O(pixels); splits[j]: points labelled <= j.
-    by_segment = valid_index[np.argsort(valid_labels.astype(np.uint16) if n_segments < 2**16 else valid_labels, kind="stable")]
-    splits = np.cumsum(np.bincount(valid_labels, minlength=n_segments + 1))
-    # Every segment has a valid point, so no group of reduceat is empty.
-    points = np.take(frame.xyz.reshape(-1, 3), by_segment[splits[0]:], axis=0)  # float32; take: 3x faster than [...]
-    starts = splits[:-1] - splits[0]
-    # in float64 as each point is added (the sums of float64 copies, without making them)
-    centroids = np.add.reduceat(points, starts, dtype=np.float64) / np.diff(splits)[:, None]
-    lows = np.minimum.reduceat(points, starts).astype(np.float64)
-    highs = np.maximum.reduceat(points, starts).astype(np.float64)
-    boxes = ndi.find_objects(labels, max_label=n_segments)
+    # Per segment, in one native pass: pixel and colour sums, pixel box, its valid points (grouped by
+    # segment, raster order within), their float64 sums and extent, and for planes Σ residual² and Σ z³.
+    planes = np.full((n_segments, 4), np.nan)
+    planes[segment_of_group[order[is_plane[order]]] - 1] = np.concatenate(
+        [group_normals, group_offsets[:, None]], axis=1)[order[is_plane[order]]]
+    table = _native.segment_table(np.ascontiguousarray(labels, dtype=np.int32), n_segments, frame.xyz, frame.valid,
+                                  frame.color, planes)
+    pixel_count, point_start, indices = table["pixel_count"], table["point_start"], table["indices"]
+    mean_color = np.rint(table["color_sum"] / np.maximum(pixel_count, 1)[:, None]).astype(np.uint8)
+    n_points = np.diff(point_start)  # every segment has a valid point
+    centroids = table["sum_x"] / n_points[:, None]
+    bounds = np.stack([table["low"], table["high"]], axis=1).astype(np.float64)
+    rms = np.sqrt(table["plane_sq"] / n_points)
+    # Σ z³ / (fx fy |d|): the points' footprints on the plane (energies.visible_area without the pixels lacking depth)
+    area = table["sum_z3"] / (frame.intrinsics.fx * frame.intrinsics.fy * np.abs(planes[:, 3]))
 
     node_order = np.argsort(group_of_node, kind="stable")
     node_splits = np.searchsorted(group_of_node[node_order], np.arange(n_groups + 1))
     segments = []
     for g in order:
         sid = int(segment_of_group[g])
-        plane = area = rms = None
-        if is_plane[g]:
-            # Fitted without the small regions absorbed into the segment; area and RMS over all its points.
-            plane = np.append(group_normals[g], group_offsets[g])
-            own = points[starts[sid - 1]:starts[sid - 1] + splits[sid] - splits[sid - 1]].astype(np.float64)
-            rms = float(np.sqrt(np.mean((own @ plane[:3] + plane[3]) ** 2)))
-            depth = own[:, 2]
-            area = float(np.sum(depth * depth * depth) / (frame.intrinsics.fx * frame.intrinsics.fy * abs(plane[3])))
-        rows, cols = boxes[sid - 1]
+        s = sid - 1
+        # A plane is fitted without the small regions absorbed into the segment; its area and RMS cover all its points.
+        plane = planes[s] if is_plane[g] else None
         segments.append(Segment(sid, "plane" if is_plane[g] else "object", int(pixel_count[sid]),
-                                by_segment[splits[sid - 1]:splits[sid]], mean_color[sid], plane, area,
-                                nodes[node_order[node_splits[g]:node_splits[g + 1]]], centroids[sid - 1],
-                                np.stack([lows[sid - 1], highs[sid - 1]]),
-                                np.array([cols.start, rows.start, cols.stop, rows.stop], dtype=np.int64), rms))
+                                indices[point_start[s]:point_start[sid]], mean_color[sid], plane,
+                                float(area[s]) if is_plane[g] else None,
+                                nodes[node_order[node_splits[g]:node_splits[g + 1]]], centroids[s], bounds[s],
+                                table["box"][s], float(rms[s]) if is_plane[g] else None))
     return Segmentation(labels, segments, frame, normals, boundary, hierarchy, scores, cut, dict(timings or {}), config)

@@ -346,17 +346,61 @@ def test_pcl_planes_keep_at_full_resolution_only_the_pixels_near_them():
     np.testing.assert_allclose(pool.own.sum_x[fitted, 2] / pool.own.count[fitted], 1.2, atol=1e-4)
 
 
-def test_hsv_cone_is_opencvs_per_pixel_hsv_bit_for_bit():
-    # Every 7th of the 2**24 colours, as a non-contiguous image: the cone of OpenCV's scalar HSV
-    # (an (N, 1, 3) image), hue in radians by np.deg2rad, whatever the layout of the input.
+def test_hsv_cone_is_opencvs_hsv_per_pixel_whatever_the_layout():
+    # Every 7th of the 2**24 colours: the cone of OpenCV's HSV (hue in radians by np.deg2rad). Its
+    # scalar code (an (N, 1, 3) image) and its vector code differ by at most an ulp of hue.
     codes = np.arange(0, 2**24, 7, dtype=np.uint32)
     rgb = np.stack([codes >> 16, (codes >> 8) & 255, codes & 255], axis=-1).astype(np.uint8)
-    image = np.asfortranarray(rgb[: 1000 * 2396].reshape(1000, 2396, 3))
     hsv = cv2.cvtColor(rgb.reshape(-1, 1, 3).astype(np.float32) * np.float32(1 / 255), cv2.COLOR_RGB2HSV)[:, 0]
     hue = np.deg2rad(hsv[:, 0])
-    expected = np.stack([hsv[:, 1] * np.cos(hue), hsv[:, 1] * np.sin(hue), hsv[:, 2]], axis=-1)
-    assert hsv_cone(rgb).tobytes() == expected.tobytes()
-    assert hsv_cone(image).tobytes() == expected[: image.shape[0] * image.shape[1]].tobytes()
+    cone = hsv_cone(rgb)
+    np.testing.assert_array_equal(cone[:, 2], hsv[:, 2])
+    angle = np.arctan2(cone[:, 1], cone[:, 0]).astype(np.float64) % (2 * np.pi)
+    saturated = hsv[:, 1] > 0.05
+    np.testing.assert_allclose(np.hypot(cone[:, 0], cone[:, 1]), hsv[:, 1], rtol=1e-6, atol=1e-7)
+    wrapped = np.abs((angle - hue.astype(np.float64) + np.pi) % (2 * np.pi) - np.pi)
+    assert wrapped[saturated].max() < 1e-5
+    # A colour's cone does not depend on where it lies: shifted rows, a Fortran-ordered image, a crop.
+    for shift in (1, 5, 63):
+        assert hsv_cone(rgb[shift:]).tobytes() == cone[shift:].tobytes()
+    image = np.asfortranarray(rgb[: 1000 * 2396].reshape(1000, 2396, 3))
+    assert hsv_cone(image).tobytes() == cone[: image.shape[0] * image.shape[1]].tobytes()
+    assert hsv_cone(image[3:7, 11:500]).tobytes() == np.ascontiguousarray(hsv_cone(image)[3:7, 11:500]).tobytes()
     before = image.copy()
     hsv_cone(image)
     assert (image == before).all()  # the input is not written
+
+
+def test_keep_plane_inliers_is_numpys_float32_distance_test():
+    from scenecut3d import _native
+
+    rng = np.random.default_rng(5)
+    xyz = rng.normal(size=(60, 80, 3)).astype(np.float32)
+    xyz[rng.random((60, 80)) < 0.1] = np.nan  # no point: never an inlier
+    planes = rng.normal(size=(5, 4)).astype(np.float32)
+    planes[:, :3] /= np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
+    labels = rng.integers(0, 6, size=(60, 80)).astype(np.int32)
+    kept = labels.copy()
+    _native.keep_plane_inliers(kept, xyz, planes, 0.3)
+    plane = planes[np.maximum(labels, 1) - 1]
+    with np.errstate(invalid="ignore"):
+        near = np.abs(np.einsum("hwi,hwi->hw", xyz, plane[..., :3]) + plane[..., 3]) <= 0.3
+    np.testing.assert_array_equal(kept, np.where(near & (labels > 0), labels, 0))
+    assert 0 < np.count_nonzero(kept) < np.count_nonzero(labels)  # the test separates something
+
+
+def test_keep_plane_inliers_refuses_bad_labels_and_buffers():
+    from scenecut3d import _native
+
+    xyz = np.zeros((3, 4, 3), np.float32)
+    planes = np.zeros((2, 4), np.float32)
+    labels = np.zeros((3, 4), np.int32)
+    labels[1, 2] = 3
+    before = labels.copy()
+    with pytest.raises(ValueError, match=r"labels must be in \[0, P=2\], got 3 at pixel \(1, 2\)"):
+        _native.keep_plane_inliers(labels, xyz, planes, 0.1)
+    np.testing.assert_array_equal(labels, before)  # nothing changed
+    with pytest.raises(ValueError, match="writable C-contiguous"):
+        _native.keep_plane_inliers(np.zeros((4, 3), np.int32).T, xyz, planes, 0.1)
+    with pytest.raises(ValueError, match="max_distance must not be NaN"):
+        _native.keep_plane_inliers(np.zeros((3, 4), np.int32), xyz, planes, float("nan"))

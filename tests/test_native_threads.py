@@ -95,6 +95,23 @@ def ray_labels_of(xyz, labels):
                               3, 0.02)
 
 
+#: One plane per region of ``scene``'s labels, every third none (NaN): z = 2 tilted by the region's index.
+PLANES = np.array([[np.nan] * 4 if k % 3 == 2 else [0.01 * (k % 7), 0.0, -1.0, 2.0] for k in range(N_REGIONS)])
+
+
+def segment_table_of(xyz, rgb, labels):
+    """The table of ``labels`` (−1 as 0) with ``PLANES``, point sums first (they differ between the inputs)."""
+    table = _native.segment_table(np.maximum(labels, 0), N_REGIONS, xyz, np.isfinite(xyz[..., 2]), rgb, PLANES)
+    return (table.pop("sum_x"),) + tuple(table[k] for k in sorted(table))
+
+
+def kept_plane_inliers(xyz, labels):
+    """``labels`` as plane labels (1 + region) of ``PLANES`` without NaN, after keep_plane_inliers at 0.5 m."""
+    kept = np.maximum(labels, 0) % 40
+    _native.keep_plane_inliers(kept, xyz, np.nan_to_num(PLANES[:39]).astype(np.float32), 0.5)
+    return (kept,)
+
+
 #: A camera-to-world pose: a turn about y and a step.
 POSE = np.array([[np.cos(0.3), 0.0, np.sin(0.3), 0.5], [0.0, 1.0, 0.0, -0.2], [-np.sin(0.3), 0.0, np.cos(0.3), 1.0],
                  [0.0, 0.0, 0.0, 1.0]])
@@ -120,6 +137,8 @@ CALLS = {
     "frame_blocks": lambda xyz, rgb, labels, normals: _native.frame_blocks(
         np.nan_to_num(xyz[..., 2], nan=0.0), np.array([[F, 0, CX], [0, F, CY], [0, 0, 1]]), np.eye(4), 0.01, 4, 1,
         np.linspace(-0.02, 0.02, 3, dtype=np.float32), 10.0, 1 << 26),
+    "segment_table": lambda xyz, rgb, labels, normals: segment_table_of(xyz, rgb, labels),
+    "keep_plane_inliers": lambda xyz, rgb, labels, normals: kept_plane_inliers(xyz, labels),
     "mean_pb_hierarchy_of_maps": lambda xyz, rgb, labels, normals: _native.mean_pb_hierarchy_of_maps(
         (rgb[..., 0] / 255.0).astype(np.float32), (rgb[..., 1] * (np.pi / 255)).astype(np.float32)),
 }
@@ -232,6 +251,9 @@ def test_gil_is_released_by_every_function(name, inputs, ticks_during):
     elif name == "frame_points":  # about a millisecond per frame: 16× the pixels
         xyz, labels = (np.ascontiguousarray(np.tile(a, (4, 4) + (1,) * (a.ndim - 2))) for a in (xyz, labels))
         call = lambda: _native.frame_points(xyz, labels, 1, 2.5, POSE)  # noqa: E731
+    elif name in ("keep_plane_inliers", "segment_table"):  # a fraction of a millisecond per frame: 64× the pixels
+        xyz, rgb, labels = (np.ascontiguousarray(np.tile(a, (8, 8) + (1,) * (a.ndim - 2))) for a in (xyz, rgb, labels))
+        call = lambda: CALLS[name](xyz, rgb, labels, normals)  # noqa: E731
     else:
         call = lambda: CALLS[name](xyz, rgb, labels, normals)  # noqa: E731
     assert ticks_during(call, repeats=3) > 0

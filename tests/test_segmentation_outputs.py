@@ -270,6 +270,42 @@ def test_no_segment_without_points_and_labels_match_segments(holey_segmentation)
     assert sum(s.pixel_count for s in seg.segments) == seg.labels.size
 
 
+def test_segment_points_pixels_colour_and_area(small_segmentation):
+    seg = small_segmentation
+    valid = seg.frame.valid.ravel()
+    flat = seg.labels.ravel()
+    K = seg.frame.intrinsics
+    for s in seg.segments:
+        mine = flat == s.id
+        np.testing.assert_array_equal(s.indices, np.flatnonzero(mine & valid))  # raster order
+        assert s.indices.dtype == np.int64
+        assert s.pixel_count == np.count_nonzero(mine)
+        np.testing.assert_array_equal(s.color, np.rint(seg.frame.color.reshape(-1, 3)[mine].mean(axis=0)).astype(np.uint8))
+        if s.kind == "plane":
+            z = seg.frame.xyz.reshape(-1, 3)[s.indices, 2].astype(np.float64)
+            assert s.area == pytest.approx(np.sum(z ** 3) / (K.fx * K.fy * abs(s.plane[3])), rel=1e-9)
+        else:
+            assert s.area is None and s.plane is None
+
+
+def test_segment_table_refuses_labels_out_of_range():
+    from scenecut3d import _native
+
+    labels = np.zeros((4, 5), np.int32)
+    xyz = np.ones((4, 5, 3), np.float32)
+    valid, color = np.ones((4, 5), bool), np.zeros((4, 5, 3), np.uint8)
+    labels[2, 3] = 3
+    with pytest.raises(ValueError, match=r"labels must be in \[0, n_segments=2\], got 3 at pixel \(2, 3\)"):
+        _native.segment_table(labels, 2, xyz, valid, color, np.full((2, 4), np.nan))
+    labels[2, 3] = -1
+    with pytest.raises(ValueError, match="got -1"):
+        _native.segment_table(labels, 2, xyz, valid, color, np.full((2, 4), np.nan))
+    with pytest.raises(ValueError, match=r"planes must have shape \(n_segments, 4\)"):
+        _native.segment_table(np.zeros((4, 5), np.int32), 2, xyz, valid, color, np.full((3, 4), np.nan))
+    with pytest.raises(TypeError, match="valid must have dtype bool"):
+        _native.segment_table(np.zeros((4, 5), np.int32), 2, xyz, valid.astype(np.uint8), color, np.full((2, 4), np.nan))
+
+
 # -- the summary (segments.json, GLB extras) ---------------------------------------------------------
 
 
