@@ -103,6 +103,46 @@ std::pair<FlatGraph::out_edge_iterator, FlatGraph::out_edge_iterator> out_edges(
   return g.out_edges(v);
 }
 
+// hg::graph_4_adjacency_2_khalimsky (image/graph_image.hpp) for the grid graph: the same array, without
+// higra's generic point arithmetic and implicit-graph iteration (two fifths of fit_contour_2d, which
+// finds this overload by argument-dependent lookup). Each edge (s, t), t > s, is written at the sum of
+// its ends' grid coordinates (+ 1 with the extra border); with the extra border, its 1-faces take
+// extra_border_value (unless 0); every 0-face then takes the largest of its 4-neighbours, in higra's
+// neighbour order (up, left, right, down).
+template <typename T, typename result_type = typename T::value_type>
+hg::array_2d<result_type> graph_4_adjacency_2_khalimsky(const FlatGraph& graph, const hg::embedding_grid_2d& embedding,
+                                                        const xt::xexpression<T>& xedge_weights,
+                                                        bool add_extra_border = false, result_type extra_border_value = 0) {
+  const auto& weight = xedge_weights.derived_cast();
+  const hg::index_t height = embedding.shape()[0], width = embedding.shape()[1];
+  const hg::index_t border = add_extra_border ? 1 : -1, shift = add_extra_border ? 1 : 0;
+  const hg::index_t h = height * 2 + border, w = width * 2 + border;
+  hg::array_2d<result_type> res = xt::zeros<result_type>({h, w});
+  result_type* data = res.data();
+  const auto [first, last] = graph.edges();
+  for (auto e = first; e != last; ++e) {
+    const hg::index_t s = e->source, t = e->target;
+    if (t > s) data[(t / width + s / width + shift) * w + (t % width + s % width + shift)] = weight(e->index);
+  }
+  if (add_extra_border && extra_border_value != 0) {
+    for (hg::index_t x = 1; x < w; x += 2) data[x] = data[(h - 1) * w + x] = extra_border_value;
+    for (hg::index_t y = 1; y < h; y += 2) data[y * w] = data[y * w + w - 1] = extra_border_value;
+  }
+  const hg::index_t y0 = add_extra_border ? 0 : 1, y1 = add_extra_border ? h : h - 1;
+  const hg::index_t x0 = add_extra_border ? 0 : 1, x1 = add_extra_border ? w : w - 1;
+  for (hg::index_t y = y0; y < y1; y += 2) {
+    for (hg::index_t x = x0; x < x1; x += 2) {
+      result_type max_v = std::numeric_limits<result_type>::lowest();
+      if (y > 0) max_v = (std::max)(max_v, data[(y - 1) * w + x]);
+      if (x > 0) max_v = (std::max)(max_v, data[y * w + x - 1]);
+      if (x + 1 < w) max_v = (std::max)(max_v, data[y * w + x + 1]);
+      if (y + 1 < h) max_v = (std::max)(max_v, data[(y + 1) * w + x]);
+      data[y * w + x] = max_v;
+    }
+  }
+  return res;
+}
+
 }  // namespace
 }  // namespace scenecut
 
