@@ -303,6 +303,14 @@ class PinholeFit(NamedTuple):
     max_px: float
 
 
+def all_finite(vectors: np.ndarray) -> np.ndarray:
+    """(…) bool: which of the (…, 3) vectors (an image's pixels, rows of points) have three finite values.
+
+    ``np.isfinite(vectors).all(axis=-1)``, which numpy reduces over the 3-long axis twenty times slower.
+    """
+    return np.isfinite(vectors[..., 0]) & np.isfinite(vectors[..., 1]) & np.isfinite(vectors[..., 2])
+
+
 def _projection_ratios(xyz: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, ...]:
     """Column ``u``, row ``v``, ``x / z`` and ``y / z`` (float64) of every valid pixel."""
     v, u = np.nonzero(valid)
@@ -352,7 +360,7 @@ def fit_pinhole(xyz: np.ndarray, valid: np.ndarray | None = None) -> PinholeFit:
     h, w = xyz.shape[:2]
     if valid is None:
         with np.errstate(invalid="ignore"):
-            valid = np.isfinite(xyz).all(axis=2) & (xyz[:, :, 2] >= MIN_DEPTH_M)
+            valid = all_finite(xyz) & (xyz[:, :, 2] >= MIN_DEPTH_M)
     ratios = _projection_ratios(xyz, valid)
     u, v, a, b = ratios
     params = []
@@ -518,7 +526,7 @@ class Frame:
         _check_size(xyz.shape, "frame")
         xyz = np.ascontiguousarray(xyz)
         with np.errstate(invalid="ignore"):
-            invalid = ~(np.isfinite(xyz).all(axis=2) & (xyz[:, :, 2] >= MIN_DEPTH_M))
+            invalid = ~(all_finite(xyz) & (xyz[:, :, 2] >= MIN_DEPTH_M))
         if invalid.any() and not np.isnan(xyz[invalid]).all():
             xyz = xyz.copy()  # the caller's array is left as it was
             xyz[invalid] = np.nan
@@ -732,9 +740,9 @@ class Frame:
         with np.errstate(over="ignore", invalid="ignore"):
             if depth_scale != 1 or xyz.dtype != np.float32:
                 xyz = (xyz.astype(np.float64) / depth_scale).astype(np.float32)
-            valid = np.isfinite(xyz).all(axis=2) & (xyz[:, :, 2] >= MIN_DEPTH_M)
+            valid = all_finite(xyz) & (xyz[:, :, 2] >= MIN_DEPTH_M)
         if not valid.any():
-            finite = np.isfinite(xyz).all(axis=2)
+            finite = all_finite(xyz)
             behind = finite.any() and np.median(xyz[finite][:, 2]) < 0
             raise ValueError(f"{source} has no valid point (every point NaN, infinite or at z < {MIN_DEPTH_M:g} m)"
                              + (": its points are behind the camera (z < 0); the camera frame is x right, y down, z "
@@ -849,7 +857,9 @@ class Frame:
             return self
         h, w = self.shape
         hh, ww = -(-h // factor), -(-w // factor)
-        padded = np.pad(self.color, ((0, hh * factor - h), (0, ww * factor - w), (0, 0)), mode="edge")
+        padded = self.color
+        if (hh * factor, ww * factor) != (h, w):
+            padded = np.pad(padded, ((0, hh * factor - h), (0, ww * factor - w), (0, 0)), mode="edge")
         color = cv2.resize(padded, (ww, hh), interpolation=cv2.INTER_AREA)
         k = self.intrinsics
         intrinsics = Intrinsics(ww, hh, k.fx / factor, k.fy / factor, k.cx / factor, k.cy / factor)

@@ -21,7 +21,7 @@ from ._validate import positive_number
 from .boundary import BoundaryMap
 from .config import SceneCutConfig
 from .energies import NodeScores, flat_enough, large_enough_plane, visible_area
-from .frame import Frame
+from .frame import Frame, all_finite
 from .geometry import RegionMoments
 from .hierarchy import Hierarchy
 from .labels import tint_labels
@@ -458,7 +458,7 @@ class Segmentation:
         valid point, segments without any normal).
         """
         normals = self.normals.astype(np.float32, copy=True)
-        defined = np.isfinite(normals).all(axis=2)
+        defined = all_finite(normals)
         plane_normals = np.zeros((len(self.segments) + 1, 3), np.float32)
         for s in self.planes:
             plane_normals[s.id] = s.plane[:3]
@@ -719,7 +719,7 @@ def _plane_continuations(frame: Frame, normals: np.ndarray, contours: _Contours,
             on_plane = np.abs(sampled_points @ planes[p, :3] + planes[p, 3]) <= tolerance
             share[:, j] = np.maximum(np.bincount(sampled_group, weights=aligned, minlength=n_groups),
                                      np.bincount(sampled_group, weights=on_plane, minlength=n_groups))
-    with_point = np.isfinite(sampled_points).all(axis=1)
+    with_point = all_finite(sampled_points)
     points = np.maximum(np.bincount(sampled_group, weights=with_point, minlength=n_groups), 1)
     same_surface = share / points[:, None] >= _ALIGNED_SHARE
 

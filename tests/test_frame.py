@@ -267,3 +267,17 @@ def test_bare_camera_matrix_takes_the_image_size(matrix):
 def test_bad_camera_matrices_and_unregistered_depth(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_all_finite_is_isfinite_all_over_the_last_axis():
+    from scenecut3d.frame import all_finite
+
+    rng = np.random.default_rng(3)
+    for shape in ((7, 9, 3), (50, 3), (3,)):
+        values = rng.normal(size=shape).astype(np.float32)
+        bad = rng.random(shape) < 0.2
+        values[bad] = rng.choice([np.nan, np.inf, -np.inf], size=int(bad.sum()))
+        expected = np.isfinite(values).all(axis=-1)
+        np.testing.assert_array_equal(all_finite(values), expected)
+        if values.ndim > 1:
+            assert expected.any() and not expected.all()  # both kinds of row are checked

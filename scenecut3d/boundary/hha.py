@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..frame import Frame
+from ..frame import Frame, all_finite
 
 __all__ = ["gravity_direction", "hha_encoding"]
 
@@ -46,7 +46,7 @@ def gravity_direction(normals: np.ndarray) -> np.ndarray:
         the normals do not determine it (no normal near it, or too few).
     """
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-    n = n[np.isfinite(n).all(axis=1)]
+    n = n[all_finite(n)]
     up = _CAMERA_UP.copy()
     if len(n) < 3:
         return up
@@ -102,7 +102,7 @@ def hha_encoding(frame: Frame, normals: np.ndarray, up: np.ndarray | None = None
     height = frame.xyz @ up.astype(np.float32)
     ground = np.percentile(height[valid], _GROUND_PERCENTILE)
     hha[..., 1] = np.where(valid, (height - ground) * 100.0, 0.0)
-    has_normal = np.isfinite(normals).all(axis=2)
+    has_normal = all_finite(normals)
     cosine = np.clip(np.nan_to_num(normals, nan=0.0) @ up.astype(np.float32), -1.0, 1.0)
     hha[..., 2] = np.where(has_normal, np.degrees(np.arccos(cosine)) + 38.0, 0.0)
     return np.clip(hha, 0.0, 255.0, out=hha)
