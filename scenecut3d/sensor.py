@@ -54,13 +54,11 @@ def reliable_depth(depth: np.ndarray, max_step: float = MIXED_PIXEL_STEP) -> np.
     reliable = np.isfinite(z)
     z = np.where(reliable, z, np.nan)
     limit = max_step * z
-    for axis in (0, 1):
-        step = np.abs(np.diff(z, axis=axis))
+    for first, second in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):  # rows, then columns
         with np.errstate(invalid="ignore"):  # a hole beside a pixel is no step
-            jump = step > np.minimum(np.delete(limit, -1, axis=axis), np.delete(limit, 0, axis=axis))
-        lead = [slice(None)] * 2
-        lead[axis] = slice(None, -1)
-        reliable[tuple(lead)] &= ~jump
-        lead[axis] = slice(1, None)
-        reliable[tuple(lead)] &= ~jump
+            smooth = np.abs(z[second] - z[first]) <= np.minimum(limit[first], limit[second])
+        # NaN compares false: a pixel beside a hole keeps its own verdict, as a step it is not
+        smooth |= np.isnan(z[first]) | np.isnan(z[second])
+        reliable[first] &= smooth
+        reliable[second] &= smooth
     return reliable
