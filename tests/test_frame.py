@@ -281,3 +281,21 @@ def test_all_finite_is_isfinite_all_over_the_last_axis():
         np.testing.assert_array_equal(all_finite(values), expected)
         if values.ndim > 1:
             assert expected.any() and not expected.all()  # both kinds of row are checked
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int32, np.uint8, np.int64, bool])
+@pytest.mark.parametrize("channels", [None, 1, 3, 5])
+def test_upsample_repeats_every_pixel_k_times(dtype, channels):
+    from scenecut3d.frame import upsample
+
+    rng = np.random.default_rng(7)
+    shape = (9, 11) if channels is None else (9, 11, channels)
+    image = (rng.normal(size=shape) * 100).astype(dtype)
+    if np.issubdtype(np.dtype(dtype), np.floating):
+        image[rng.random(shape) < 0.1] = np.nan
+    for k, full in ((2, (17, 21)), (3, (27, 33)), (4, (33, 41))):
+        for layout in (image, image[::-1], np.asfortranarray(image)):
+            out = upsample(layout, k, full)
+            assert out.dtype == image.dtype and out.shape == full + shape[2:]
+            rows, cols = np.arange(full[0]) // k, np.arange(full[1]) // k
+            np.testing.assert_array_equal(out, layout[rows[:, None], cols[None, :]])
