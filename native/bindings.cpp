@@ -263,11 +263,11 @@ py::dict segment_table(const py::object& labels_obj, std::int64_t n_segments, co
   auto planes = require<double>(planes_obj, "planes", {n_segments, 4}, "(n_segments, 4)");
   const std::int32_t* pl = labels.data();
   const std::uint8_t* pv = reinterpret_cast<const std::uint8_t*>(valid.data());
-  std::int64_t n_points = 0;
+  scenecut::SegmentPixels pixels;
   std::ptrdiff_t bad;
   {
     py::gil_scoped_release release;
-    bad = scenecut::segment_point_count(pl, pv, size.pixels(), n_segments, &n_points);
+    bad = scenecut::copy_segment_pixels(pl, pv, size.pixels(), n_segments, pixels);
   }
   if (bad >= 0)
     throw py::value_error("labels must be in [0, n_segments=" + std::to_string(n_segments) + "], got " +
@@ -275,7 +275,7 @@ py::dict segment_table(const py::object& labels_obj, std::int64_t n_segments, co
                           std::to_string(bad % size.width) + ")");
   const py::ssize_t n = static_cast<py::ssize_t>(n_segments);
   py::array_t<std::int64_t> pixel_count(n + 1), color_sum({n + 1, py::ssize_t(3)}), box({n, py::ssize_t(4)}),
-      point_start(n + 1), indices(static_cast<py::ssize_t>(n_points));
+      point_start(n + 1), indices(static_cast<py::ssize_t>(pixels.points));
   py::array_t<double> sum_x({n, py::ssize_t(3)}), plane_sq(n), sum_z3(n);
   py::array_t<float> low({n, py::ssize_t(3)}), high({n, py::ssize_t(3)});
   const scenecut::SegmentTableOut out{pixel_count.mutable_data(), color_sum.mutable_data(), box.mutable_data(),
@@ -284,7 +284,7 @@ py::dict segment_table(const py::object& labels_obj, std::int64_t n_segments, co
                                       sum_z3.mutable_data()};
   {
     py::gil_scoped_release release;
-    scenecut::segment_table(pl, pv, xyz.data(), color.data(), planes.data(), size.height, size.width, n_segments, out);
+    scenecut::segment_table(pixels, xyz.data(), color.data(), planes.data(), size.height, size.width, n_segments, out);
   }
   py::dict result;
   result["pixel_count"] = pixel_count;

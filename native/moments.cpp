@@ -82,20 +82,24 @@ std::ptrdiff_t region_moments(const float* xyz, const float* normals, const floa
   return -1;
 }
 
-std::ptrdiff_t segment_point_count(const std::int32_t* labels, const std::uint8_t* valid, std::size_t pixels,
-                                   std::int64_t n_segments, std::int64_t* count) {
-  *count = 0;
+std::ptrdiff_t copy_segment_pixels(const std::int32_t* labels, const std::uint8_t* valid, std::size_t pixels,
+                                   std::int64_t n_segments, SegmentPixels& copy) {
+  copy.label.resize(pixels);
+  copy.point.resize(pixels);
+  copy.points = 0;
   for (std::size_t i = 0; i < pixels; ++i) {
-    const std::int32_t label = labels[i];
+    const std::int32_t label = labels[i];  // each input read once: a buffer changed meanwhile cannot disagree
     if (label < 0 || static_cast<std::int64_t>(label) > n_segments) return static_cast<std::ptrdiff_t>(i);
-    *count += (label > 0) & (valid[i] != 0);
+    const bool point = (label > 0) & (valid[i] != 0);
+    copy.label[i] = label;
+    copy.point[i] = point;
+    copy.points += point;
   }
   return -1;
 }
 
-void segment_table(const std::int32_t* labels, const std::uint8_t* valid, const float* xyz, const std::uint8_t* color,
-                   const double* planes, std::size_t height, std::size_t width, std::int64_t n_segments,
-                   const SegmentTableOut& out) {
+void segment_table(const SegmentPixels& pixels, const float* xyz, const std::uint8_t* color, const double* planes,
+                   std::size_t height, std::size_t width, std::int64_t n_segments, const SegmentTableOut& out) {
   const std::size_t n = static_cast<std::size_t>(n_segments);
   std::fill(out.pixel_count, out.pixel_count + n + 1, 0);
   std::fill(out.color_sum, out.color_sum + 3 * (n + 1), 0);
@@ -113,7 +117,7 @@ void segment_table(const std::int32_t* labels, const std::uint8_t* valid, const 
   for (std::size_t v = 0; v < height; ++v) {
     for (std::size_t u = 0; u < width; ++u) {
       const std::size_t i = v * width + u;
-      const std::size_t label = static_cast<std::size_t>(labels[i]);
+      const std::size_t label = static_cast<std::size_t>(pixels.label[i]);
       ++out.pixel_count[label];
       for (int c = 0; c < 3; ++c) out.color_sum[3 * label + c] += color[3 * i + c];
       if (label == 0) continue;
@@ -122,7 +126,7 @@ void segment_table(const std::int32_t* labels, const std::uint8_t* valid, const 
       box[1] = std::min<std::int64_t>(box[1], static_cast<std::int64_t>(v));
       box[2] = std::max<std::int64_t>(box[2], static_cast<std::int64_t>(u) + 1);
       box[3] = std::max<std::int64_t>(box[3], static_cast<std::int64_t>(v) + 1);
-      if (!valid[i]) continue;
+      if (!pixels.point[i]) continue;
       ++points[label];
       const float* p = xyz + 3 * i;
       const std::size_t s = label - 1;
@@ -144,11 +148,8 @@ void segment_table(const std::int32_t* labels, const std::uint8_t* valid, const 
   out.point_start[0] = 0;
   for (std::size_t s = 1; s <= n; ++s) out.point_start[s] = out.point_start[s - 1] + points[s];
   std::vector<std::int64_t> next(out.point_start, out.point_start + n);
-  const std::size_t pixels = height * width;
-  for (std::size_t i = 0; i < pixels; ++i) {
-    const std::int32_t label = labels[i];
-    if (label > 0 && valid[i]) out.indices[next[static_cast<std::size_t>(label) - 1]++] = static_cast<std::int64_t>(i);
-  }
+  for (std::size_t i = 0; i < height * width; ++i)
+    if (pixels.point[i]) out.indices[next[static_cast<std::size_t>(pixels.label[i]) - 1]++] = static_cast<std::int64_t>(i);
 }
 
 std::ptrdiff_t keep_plane_inliers(std::int32_t* labels, const float* xyz, std::size_t pixels, const float* planes,
@@ -156,8 +157,9 @@ std::ptrdiff_t keep_plane_inliers(std::int32_t* labels, const float* xyz, std::s
   for (std::size_t i = 0; i < pixels; ++i)
     if (labels[i] < 0 || static_cast<std::int64_t>(labels[i]) > n_planes) return static_cast<std::ptrdiff_t>(i);
   for (std::size_t i = 0; i < pixels; ++i) {
-    if (labels[i] == 0) continue;
-    const float* plane = planes + 4 * (labels[i] - 1);
+    const std::int32_t label = labels[i];  // read once and checked again: the buffer is the caller's
+    if (label <= 0 || static_cast<std::int64_t>(label) > n_planes) continue;
+    const float* plane = planes + 4 * (label - 1);
     const float* p = xyz + 3 * i;
     float distance = p[0] * plane[0];
     distance += p[1] * plane[1];

@@ -83,14 +83,21 @@ struct SegmentTableOut {
 std::ptrdiff_t keep_plane_inliers(std::int32_t* labels, const float* xyz, std::size_t pixels, const float* planes,
                                   std::int64_t n_planes, float max_distance);
 
-// Counts the valid points labelled >= 1 (the size of SegmentTableOut::indices); -1 as region_moments' check.
-std::ptrdiff_t segment_point_count(const std::int32_t* labels, const std::uint8_t* valid, std::size_t pixels,
-                                   std::int64_t n_segments, std::int64_t* count);
+// The labelling as segment_table reads it: every label and whether it has a point (label >= 1 and valid),
+// copied as they are checked, so that a buffer changed while they are read cannot make the passes disagree.
+struct SegmentPixels {
+  std::vector<std::int32_t> label;
+  std::vector<std::uint8_t> point;
+  std::int64_t points = 0;  // the size of SegmentTableOut::indices
+};
 
-// Fills the table; labels were checked by segment_point_count. planes: [n,4] float64 (n·x + d = 0).
-void segment_table(const std::int32_t* labels, const std::uint8_t* valid, const float* xyz, const std::uint8_t* color,
-                   const double* planes, std::size_t height, std::size_t width, std::int64_t n_segments,
-                   const SegmentTableOut& out);
+// Checks and copies the labels; -1, or the flat index of the first label outside [0, n_segments].
+std::ptrdiff_t copy_segment_pixels(const std::int32_t* labels, const std::uint8_t* valid, std::size_t pixels,
+                                   std::int64_t n_segments, SegmentPixels& copy);
+
+// Fills the table from the checked copy. planes: [n,4] float64 (n·x + d = 0).
+void segment_table(const SegmentPixels& pixels, const float* xyz, const std::uint8_t* color, const double* planes,
+                   std::size_t height, std::size_t width, std::int64_t n_segments, const SegmentTableOut& out);
 
 // ---- 3. organized edges (edges.cpp) --------------------------------------------------------------
 constexpr int EDGE_NAN_BOUNDARY = 1;
