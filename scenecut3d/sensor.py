@@ -55,10 +55,9 @@ def reliable_depth(depth: np.ndarray, max_step: float = MIXED_PIXEL_STEP) -> np.
     z = np.where(reliable, z, np.nan)
     limit = max_step * z
     for first, second in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):  # rows, then columns
-        with np.errstate(invalid="ignore"):  # a hole beside a pixel is no step
+        with np.errstate(invalid="ignore"):
             smooth = np.abs(z[second] - z[first]) <= np.minimum(limit[first], limit[second])
-        # NaN compares false: a pixel beside a hole keeps its own verdict, as a step it is not
-        smooth |= np.isnan(z[first]) | np.isnan(z[second])
+        smooth |= np.isnan(z[first]) | np.isnan(z[second])  # a hole beside a pixel is no step
         reliable[first] &= smooth
         reliable[second] &= smooth
     return reliable
