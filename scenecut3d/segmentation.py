@@ -849,9 +849,9 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
 
     # Per segment, in one native pass: pixel and colour sums, pixel box, its valid points (grouped by
     # segment, raster order within), their float64 sums and extent, and for planes Σ residual² and Σ z³.
+    plane_groups = order[is_plane[order]]
     planes = np.full((n_segments, 4), np.nan)
-    planes[segment_of_group[order[is_plane[order]]] - 1] = np.concatenate(
-        [group_normals, group_offsets[:, None]], axis=1)[order[is_plane[order]]]
+    planes[segment_of_group[plane_groups] - 1] = np.column_stack([group_normals[plane_groups], group_offsets[plane_groups]])
     table = _native.segment_table(np.ascontiguousarray(labels, dtype=np.int32), n_segments, frame.xyz, frame.valid,
                                   frame.color, planes)
     pixel_count, point_start, indices = table["pixel_count"], table["point_start"], table["indices"]
