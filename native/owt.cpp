@@ -1,10 +1,13 @@
 // higra's mean_pb_hierarchy (watershed, oriented re-weighting, average-linkage merging) called from
 // our core so that it runs with the GIL released: higra's own bindings hold it, which serialised
-// the hierarchy stage of concurrent frames (SceneCut.stream). Same header code, so the same result.
+// the hierarchy stage of concurrent frames (SceneCut.stream). The same higra functions on the same
+// edges, so the same result.
 #include "owt.hpp"
 
 #include <array>
+#include <cmath>
 #include <cstdint>
+#include <future>
 #include <iterator>
 #include <limits>
 #include <mutex>
@@ -214,11 +217,43 @@ const FlatGraph& grid_graph(const hg::embedding_grid_2d& embedding, int height, 
   return cached_grid.graph;
 }
 
-// The body of hg::mean_pb_hierarchy (image/hierarchy_mean_pb.hpp), with only the merging locked.
+// The oriented watershed transform's edge weights (Arbeláez et al., TPAMI 2011, Sec. 4.1): the watershed
+// contours, fitted by straight segments (higra's fit_contour_2d and subdivide), and each contour edge
+// weighted by w(e) |cos(θ(e) − π/2 − θ(segment))|, θ(e) the boundary orientation, the largest over the
+// segments that hold it (0 off the contours). hg::oriented_watershed's re-weighting, in its order and types.
+template <typename Weights, typename Orientations, typename Labels>
+auto oriented_weights(const FlatGraph& graph, const hg::embedding_grid_2d& embedding, const Weights& weights,
+                      const Orientations& orientations, const Labels& watershed_labels) {
+  using value_t = typename Weights::value_type;
+  constexpr double pi = xt::numeric_constants<double>::PI, half_pi = xt::numeric_constants<double>::PI_2;
+  auto contours = hg::fit_contour_2d(graph, embedding, hg::weight_graph(graph, watershed_labels, hg::weight_functions::L0));
+  contours.subdivide();
+  hg::array_1d<value_t> oriented = xt::zeros<value_t>({graph.num_edges()});
+  for (auto& polyline : contours) {
+    for (auto& segment : polyline) {
+      const auto segment_orientation = std::fmod(segment.angle(), pi);
+      for (auto element : segment) {
+        const auto e = element.first;
+        const auto weight = weights(e) * std::abs(std::cos(orientations(e) - half_pi - segment_orientation));
+        if (weight > oriented(e)) oriented(e) = static_cast<value_t>(weight);
+      }
+    }
+  }
+  return oriented;
+}
+
+// hg::mean_pb_hierarchy (image/hierarchy_mean_pb.hpp): the oriented watershed, then average-linkage merging
+// of its regions. The region adjacency graph and the contours' re-weighting both need only the watershed
+// labels, so they run on two threads (a third of the call); only the merging is locked.
 template <typename Weights, typename Orientations>
 MeanPbHierarchy mean_pb(const FlatGraph& graph, const hg::embedding_grid_2d& embedding, const Weights& weights,
                         const Orientations& orientations) {
-  auto [rag, rag_edge_weights] = hg::oriented_watershed(graph, embedding, weights, orientations);
+  const auto watershed_labels = hg::labelisation_watershed(graph, weights);
+  auto reweighting = std::async(std::launch::async, [&] {
+    return oriented_weights(graph, embedding, weights, orientations, watershed_labels);
+  });  // joined before watershed_labels is destroyed, even if the line below throws
+  auto rag = hg::make_region_adjacency_graph_from_labelisation(graph, watershed_labels);
+  const auto rag_edge_weights = hg::rag_accumulate(rag.edge_map, reweighting.get(), hg::accumulator_mean());
   auto rag_edge_length = hg::rag_accumulate(rag.edge_map, weights, hg::accumulator_counter());
   MeanPbHierarchy out;
   {

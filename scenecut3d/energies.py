@@ -21,7 +21,7 @@ from .geometry import RegionMoments, detect_planes, region_moments
 from .hierarchy import Hierarchy
 from .sensor import axial_noise
 
-__all__ = ["NodeScores", "score_nodes", "propose_planes", "objectness", "plane_log_likelihood", "hsv_cone", "large_enough_plane", "visible_area", "flat_enough", "image_spread"]
+__all__ = ["NodeScores", "score_nodes", "propose_planes", "PlanePool", "pool_plane_proposals", "objectness", "plane_log_likelihood", "hsv_cone", "large_enough_plane", "visible_area", "flat_enough", "image_spread"]
 
 
 #: Pixels per block of OpenCV's vector code, or a multiple of it (4 to 16 float32 lanes).
@@ -196,8 +196,8 @@ def _moments_from_matrix(a: np.ndarray) -> RegionMoments:
 
 
 @dataclass(eq=False)
-class _PlanePool:
-    """Plane proposals with the moments of the points they were fitted on."""
+class PlanePool:
+    """Plane proposals with the moments of the points they were fitted on (:func:`pool_plane_proposals`)."""
 
     planes: np.ndarray
     own: RegionMoments
@@ -255,14 +255,27 @@ def _merge_coplanar(own: RegionMoments, planes: np.ndarray, config: SceneCutConf
     return np.unique(group, return_inverse=True)[1]
 
 
-def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels: np.ndarray, planes: np.ndarray,
-                   config: SceneCutConfig) -> _PlanePool:
-    """Pool of PCL's planes, coplanar ones (a table top split by the objects on it) merged and refitted.
+def pool_plane_proposals(frame: Frame, normals: np.ndarray, labels: np.ndarray, planes: np.ndarray,
+                         config: SceneCutConfig | None = None, colors: np.ndarray | None = None) -> PlanePool:
+    """Plane proposals (e.g. :func:`propose_planes`) as :func:`score_nodes` takes them: coplanar ones
+    (a table top split by the objects on it) merged and refitted on their points.
 
-    ``labels`` come from a reduced frame: at full resolution a plane keeps the pixels within PCL's
-    distance threshold (σd) of it, as its inliers were, not the edges of the things on it that
-    the upsampling adds (a few such pixels 10 cm off make a table too rough to be a plane).
+    Parameters
+    ----------
+    frame : Frame
+    normals : (H, W, 3) float32
+    labels : (H, W) int
+        0 none, i + 1 for the inliers of plane i, at the frame's resolution. Labels upsampled from a
+        reduced frame are fine: a plane keeps the pixels within PCL's distance threshold (σd) of it,
+        as its inliers were, not the edges of the things on it that the upsampling adds (a few such
+        pixels 10 cm off make a table too rough to be a plane).
+    planes : (P, 4)
+    config : SceneCutConfig, optional
+    colors : (H, W, 3) float32, optional
+        :func:`hsv_cone` of the frame's colours, computed when not given.
     """
+    config = config or SceneCutConfig()
+    colors = hsv_cone(frame.color) if colors is None else colors
     if len(planes):
         labels = np.array(labels, dtype=np.int32, order="C")
         _native.keep_plane_inliers(labels, frame.xyz, planes.astype(np.float32), config.sigma_d)
@@ -271,7 +284,7 @@ def _proposal_pool(frame: Frame, normals: np.ndarray, colors: np.ndarray, labels
     n_groups = int(group.max()) + 1 if len(group) else 0
     own = pieces.sum_groups(group, n_groups)
     plane_normals, offsets, _ = own.fit_planes()
-    return _PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, np.full(n_groups, -1), own.count)
+    return PlanePool(np.concatenate([plane_normals, offsets[:, None]], axis=1), own, np.full(n_groups, -1), own.count)
 
 
 def flat_enough(moments: RegionMoments, rms: np.ndarray, config: SceneCutConfig) -> np.ndarray:
@@ -306,7 +319,7 @@ def large_enough_plane(moments: RegionMoments, pixels: np.ndarray, area: np.ndar
                 & ((area >= config.min_plane_area) | (image_spread(moments, frame.shape) >= config.min_plane_share)))
 
 
-def _select_candidates(pool: _PlanePool, config: SceneCutConfig, frame: Frame) -> np.ndarray:
+def _select_candidates(pool: PlanePool, config: SceneCutConfig, frame: Frame) -> np.ndarray:
     """Proposals passing the size, fit and area filters, near-duplicates merged, in pool order by size."""
     own, planes = pool.own, pool.planes
     count = own.count.astype(np.float64)
@@ -348,7 +361,7 @@ def _concat_moments(parts: list[RegionMoments]) -> RegionMoments:
 
 
 def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config: SceneCutConfig | None = None,
-                proposals: tuple[np.ndarray, np.ndarray] | None = None) -> NodeScores:
+                proposals: PlanePool | None = None, colors: np.ndarray | None = None) -> NodeScores:
     """Compute every node's object and plane scores (Eq. 2, 5, 7, 8).
 
     Parameters
@@ -358,9 +371,11 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
         Unit normals toward the camera, NaN where undefined.
     hierarchy : Hierarchy
     config : SceneCutConfig, optional
-    proposals : ((H, W) int32, (P, 4)), optional
-        Extra plane proposals, e.g. :func:`propose_planes`: labels (0 none, i + 1 for the inliers
-        of plane i) at the frame's resolution and plane equations. Tree nodes always propose too.
+    proposals : PlanePool, optional
+        Extra plane proposals, e.g. PCL's: ``pool_plane_proposals(frame, normals, *propose_planes(frame, normals))``.
+        Tree nodes always propose too.
+    colors : (H, W, 3) float32, optional
+        :func:`hsv_cone` of the frame's colours, computed when not given.
 
     Returns
     -------
@@ -374,7 +389,10 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     config = config or SceneCutConfig()
     tree = hierarchy.tree
     n_leaves = hierarchy.n_leaves
-    colors = hsv_cone(frame.color)
+    if proposals is not None and not isinstance(proposals, PlanePool):
+        raise TypeError(f"proposals must be a PlanePool, got {type(proposals).__name__}: pass "
+                        "pool_plane_proposals(frame, normals, labels, planes) for (labels, planes)")
+    colors = hsv_cone(frame.color) if colors is None else colors
     # Absorbed small regions (scored label −1) count in their leaf's size, not in its moments.
     leaf = region_moments(frame.xyz, normals, colors, hierarchy.scored_labels, n_leaves)
     leaf_pixels = np.bincount(hierarchy.leaf_labels.ravel(), minlength=n_leaves).astype(np.float64)
@@ -385,10 +403,10 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
 
     plane_normals, offsets, rms = moments.fit_planes()
     node_planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
-    pool = _PlanePool(node_planes, moments, np.arange(len(node_planes)), pixels)
+    pool = PlanePool(node_planes, moments, np.arange(len(node_planes)), pixels)
     if proposals is not None:
-        pcl = _proposal_pool(frame, normals, colors, *proposals, config)
-        pool = _PlanePool(np.concatenate([pcl.planes, node_planes]), _concat_moments([pcl.own, moments]),
+        pcl = proposals
+        pool = PlanePool(np.concatenate([pcl.planes, node_planes]), _concat_moments([pcl.own, moments]),
                           np.concatenate([pcl.source_node, pool.source_node]), np.concatenate([pcl.pixels, pixels]))
     chosen = _select_candidates(pool, config, frame)
     candidates = pool.planes[chosen]

@@ -1,9 +1,10 @@
 """The SceneCut pipeline: Frame → BoundaryMap → Hierarchy → NodeScores → Cut → Segmentation.
 
 Normals, boundaries, the hierarchy and PCL's plane proposals run on the frame reduced to at most
-``config.working_max_pixels`` pixels; moments, plane fits and labels use every pixel. The plane
-proposals run in a second thread beside the boundary and hierarchy stages, so the "planes" timing
-is only the wait for them.
+``config.working_max_pixels`` pixels; moments, plane fits and labels use every pixel. A second
+thread runs what does not wait for the stage before: the frame's HSV colours and reliable depth
+beside PCL's normals, PCL's plane proposals (pooled at full resolution) beside the boundary and
+hierarchy stages, so the "planes" timing is only the wait for them.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Iterator
 
 from .boundary import DEFAULT_OBJECTNESS_SCALE, BoundaryDetector, detector_from_config
 from .config import SceneCutConfig
-from .energies import propose_planes, score_nodes
+from .energies import hsv_cone, pool_plane_proposals, propose_planes, score_nodes
 from .frame import as_frame, reduction_factor, upsample
 from .geometry import estimate_normals
 from .hierarchy import build_hierarchy
@@ -75,24 +76,26 @@ class SceneCut:
         factor = reduction_factor(frame.shape, config.working_max_pixels)
         work = frame.reduced(factor)
         lap("input")
-        work_normals, _ = estimate_normals(work.xyz, max_depth_change_factor=config.max_depth_change_factor,
-                                           smoothing_size=config.normal_smoothing_size)
-        normals = upsample(work_normals, factor, frame.shape)
-        lap("normals")
         with ThreadPoolExecutor(max_workers=1) as side:
-            # PCL's plane proposals (native, GIL released) run beside the boundary and hierarchy stages.
-            planes_job = side.submit(propose_planes, work, work_normals, config) if config.pcl_plane_candidates else None
+            # Work on the frame alone runs beside PCL's normals (native, GIL released), and PCL's
+            # plane proposals beside the boundary and hierarchy stages.
+            colors_job = side.submit(hsv_cone, frame.color)
+            reliable_job = side.submit(reliable_depth, frame.depth) if config.min_segment_pixels else None  # 0: nothing absorbed
+            work_normals, _ = estimate_normals(work.xyz, max_depth_change_factor=config.max_depth_change_factor,
+                                               smoothing_size=config.normal_smoothing_size)
+            normals = upsample(work_normals, factor, frame.shape)
+            lap("normals")
+            colors = colors_job.result()
+            planes_job = (side.submit(_pcl_plane_proposals, frame, work, work_normals, normals, colors, factor, config)
+                          if config.pcl_plane_candidates else None)
             boundary = self.boundary_detector(work, work_normals)
             lap("boundary")
-            reliable = reliable_depth(frame.depth) if config.min_segment_pixels else None  # 0: nothing absorbed
+            reliable = reliable_job.result() if reliable_job else None
             hierarchy = build_hierarchy(boundary, config, factor, frame.shape, reliable)
             lap("hierarchy")
-            proposals = None
-            if planes_job is not None:
-                labels, planes = planes_job.result()
-                proposals = (upsample(labels, factor, frame.shape), planes)
+            proposals = planes_job.result() if planes_job else None
             lap("planes")
-        scores = score_nodes(frame, normals, hierarchy, config, proposals)
+        scores = score_nodes(frame, normals, hierarchy, config, proposals, colors)
         lap("scores")
         cut = optimal_cut(hierarchy.tree, scores.node_score)
         lap("treecut")
@@ -148,6 +151,12 @@ class SceneCut:
         except TypeError:
             raise TypeError(f"frames must be an iterable of frames, got {type(frames).__name__}") from None
         return segment_stream(lambda frame: self(frame, intrinsics, depth_scale), frames, workers, buffer)
+
+
+def _pcl_plane_proposals(frame, work, work_normals, normals, colors, factor: int, config: SceneCutConfig):
+    """PCL's plane proposals on the reduced frame ``work``, pooled at the frame's resolution."""
+    labels, planes = propose_planes(work, work_normals, config)
+    return pool_plane_proposals(frame, normals, upsample(labels, factor, frame.shape), planes, config, colors)
 
 
 def segment_pointcloud(rgbd, intrinsics=None, config: SceneCutConfig | None = None, *, depth_scale: float | None = None) -> Segmentation:

@@ -11,7 +11,7 @@ import pytest
 
 from scenecut3d.boundary import GeometricBoundaryDetector
 from scenecut3d.config import SceneCutConfig
-from scenecut3d.energies import hsv_cone, objectness, plane_log_likelihood, propose_planes, score_nodes
+from scenecut3d.energies import hsv_cone, objectness, plane_log_likelihood, pool_plane_proposals, propose_planes, score_nodes
 from scenecut3d.geometry import region_moments
 from scenecut3d.hierarchy import build_hierarchy
 
@@ -49,7 +49,8 @@ def hierarchy(small_frame, small_normals):
 @pytest.fixture(scope="module")
 def scores(small_frame, small_normals, hierarchy):
     config = geometric_config()
-    return score_nodes(small_frame, small_normals, hierarchy, config, propose_planes(small_frame, small_normals, config))
+    proposals = pool_plane_proposals(small_frame, small_normals, *propose_planes(small_frame, small_normals, config), config)
+    return score_nodes(small_frame, small_normals, hierarchy, config, proposals)
 
 
 # -- Eq. 8 from moments == Eq. 8 per pixel ---------------------------------------------------------
@@ -286,6 +287,21 @@ def test_candidates_include_the_floor_and_table_top(small_frame, small_normals, 
     assert found["floor"] != found["table_top"]
 
 
+def test_scores_from_given_colours_and_pooled_proposals_are_the_same(small_frame, small_normals, hierarchy, scores):
+    """What the pipeline computes beside other stages (the frame's colours, PCL's pooled proposals)
+    gives the scores computed inside score_nodes."""
+    config = geometric_config()
+    colors = hsv_cone(small_frame.color)
+    proposals = pool_plane_proposals(small_frame, small_normals, *propose_planes(small_frame, small_normals, config),
+                                     config, colors)
+    given = score_nodes(small_frame, small_normals, hierarchy, config, proposals, colors)
+    for field in ("candidates", "plane_score", "object_score", "node_planes"):
+        np.testing.assert_array_equal(getattr(given, field), getattr(scores, field), err_msg=field)
+    assert (given.candidate_nodes == -1).any()  # PCL's proposals among the candidates
+    with pytest.raises(TypeError, match="pool_plane_proposals"):
+        score_nodes(small_frame, small_normals, hierarchy, config, propose_planes(small_frame, small_normals, config))
+
+
 def test_no_two_candidates_are_the_same_plane(scores):
     c = scores.candidates
     for i in range(len(c)):
@@ -319,7 +335,6 @@ def test_node_candidates_are_not_redundant(small_frame, small_normals, hierarchy
 def test_pcl_planes_keep_at_full_resolution_only_the_pixels_near_them():
     """PCL's proposals come from the reduced frame; upsampled, their labels reach onto the edges of
     the boxes standing on the table, which must not count in the table's fit."""
-    from scenecut3d.energies import _proposal_pool
     from scenecut3d.frame import Frame, Intrinsics, upsample
     from scenecut3d.geometry import estimate_normals
 
@@ -340,7 +355,7 @@ def test_pcl_planes_keep_at_full_resolution_only_the_pixels_near_them():
     full_labels = upsample(labels, 2, frame.shape)
     assert (full_labels[boxes] == table).any()  # the upsampled labels reach onto the boxes
     normals = upsample(work_normals, 2, frame.shape)
-    pool = _proposal_pool(frame, normals, hsv_cone(frame.color), full_labels, planes, SceneCutConfig())
+    pool = pool_plane_proposals(frame, normals, full_labels, planes)
     fitted = int(np.argmax(pool.own.count))
     assert pool.own.count[fitted] == ((full_labels == table) & ~boxes).sum()
     np.testing.assert_allclose(pool.own.sum_x[fitted, 2] / pool.own.count[fitted], 1.2, atol=1e-4)
