@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -363,16 +362,11 @@ class OnnxBoundaryDetector:
         return np.clip(p, 0.0, 1.0).astype(np.float32), orientation
 
     def __call__(self, frame: Frame, normals: np.ndarray) -> BoundaryMap:
-        if self._geometric is None:
-            learned, orientation = self.predict(frame, normals)
-        else:  # the geometric cues on a second thread while onnxruntime runs the model (GIL released)
-            with ThreadPoolExecutor(max_workers=1) as side:
-                geometric_job = side.submit(self._geometric.discontinuity_probability, frame, normals)
-                learned, orientation = self.predict(frame, normals)
-                geometric, geometric_cues = geometric_job.result()
+        learned, orientation = self.predict(frame, normals)
         cues = {"learned": learned}
         strength = learned
         if self._geometric is not None:
+            geometric, geometric_cues = self._geometric.discontinuity_probability(frame, normals)
             cues.update(geometric_cues, geometric=geometric)
             strength = 1.0 - (1.0 - learned) * (1.0 - self.fusion_weight * geometric)
         if orientation is None:
