@@ -184,6 +184,31 @@ def test_bad_input_and_config_are_named():
         SceneCutConfig(sigma_d=-1)
 
 
+@pytest.mark.parametrize("stage", ["propose_planes", "hsv_cone", "reliable_depth"])
+def test_a_failure_on_the_second_thread_reaches_the_caller(monkeypatch, stage):
+    """The stages the pipeline runs beside others raise in the caller's thread, with their own type,
+    and no thread is left behind."""
+    import threading
+
+    import scenecut3d.pipeline as pipeline
+
+    class Failure(RuntimeError):
+        pass
+
+    def fail(*args, **kwargs):
+        raise Failure(f"{stage} failed")
+
+    frame = generate_scene(0, 160, 120).frame()
+    cut = SceneCut()
+    before = threading.active_count()
+    monkeypatch.setattr(pipeline, stage, fail)
+    with pytest.raises(Failure, match=f"{stage} failed"):
+        cut(frame)
+    assert threading.active_count() == before
+    monkeypatch.undo()
+    assert cut(frame).labels.shape == (120, 160)
+
+
 def test_reusable_and_deterministic():
     frame = generate_scene(4, 320, 240).frame()
     cut = SceneCut()
