@@ -244,7 +244,7 @@ auto oriented_weights(const FlatGraph& graph, const hg::embedding_grid_2d& embed
 
 // hg::mean_pb_hierarchy (image/hierarchy_mean_pb.hpp): the oriented watershed, then average-linkage merging
 // of its regions. The region adjacency graph and the contours' re-weighting both need only the watershed
-// labels, so they run on two threads (a third of the call); only the merging is locked.
+// labels, so they run on two threads (together about half of the call); only the merging is locked.
 template <typename Weights, typename Orientations>
 MeanPbHierarchy mean_pb(const FlatGraph& graph, const hg::embedding_grid_2d& embedding, const Weights& weights,
                         const Orientations& orientations) {

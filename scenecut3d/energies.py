@@ -405,9 +405,8 @@ def score_nodes(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, config:
     node_planes = np.concatenate([plane_normals, offsets[:, None]], axis=1)
     pool = PlanePool(node_planes, moments, np.arange(len(node_planes)), pixels)
     if proposals is not None:
-        pcl = proposals
-        pool = PlanePool(np.concatenate([pcl.planes, node_planes]), _concat_moments([pcl.own, moments]),
-                          np.concatenate([pcl.source_node, pool.source_node]), np.concatenate([pcl.pixels, pixels]))
+        pool = PlanePool(np.concatenate([proposals.planes, node_planes]), _concat_moments([proposals.own, moments]),
+                         np.concatenate([proposals.source_node, pool.source_node]), np.concatenate([proposals.pixels, pixels]))
     chosen = _select_candidates(pool, config, frame)
     candidates = pool.planes[chosen]
     candidate_nodes = pool.source_node[chosen]
