@@ -24,6 +24,7 @@ find_package(Threads REQUIRED)
 # supervoxels and LCCP; io: PCD files.
 find_package(PCL 1.10 REQUIRED COMPONENTS common features segmentation io)
 
+# The segmentation core. It links neither PCL's I/O library nor what that loads (VTK, OpenNI, libusb, ...).
 pybind11_add_module(_native
     native/bindings.cpp
     native/normals.cpp
@@ -31,7 +32,6 @@ pybind11_add_module(_native
     native/edges.cpp
     native/organized_segmentation.cpp
     native/lccp.cpp
-    native/pcd_io.cpp
     native/owt.cpp
     native/tsdf.cpp)
 target_include_directories(_native PRIVATE ${PCL_INCLUDE_DIRS} native)
@@ -46,6 +46,14 @@ set_source_files_properties(native/owt.cpp PROPERTIES INCLUDE_DIRECTORIES "${HIG
                             COMPILE_OPTIONS "-Wno-unused-local-typedefs")
 target_compile_definitions(_native PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(_native PRIVATE -Wall -Wextra -Wno-unused-parameter)
-target_link_libraries(_native PRIVATE ${PCL_LIBRARIES} Threads::Threads)
+target_link_libraries(_native PRIVATE ${PCL_COMMON_LIBRARIES} ${PCL_FEATURES_LIBRARIES} ${PCL_SEGMENTATION_LIBRARIES}
+                      Threads::Threads)
 
-install(TARGETS _native LIBRARY DESTINATION scenecut3d)
+# PCD files (PCL's PCDReader and PCDWriter), loaded only by what reads or writes them.
+pybind11_add_module(_pcd native/pcd_bindings.cpp native/pcd_io.cpp)
+target_include_directories(_pcd PRIVATE ${PCL_INCLUDE_DIRS} native)
+target_compile_definitions(_pcd PRIVATE ${PCL_DEFINITIONS})
+target_compile_options(_pcd PRIVATE -Wall -Wextra -Wno-unused-parameter)
+target_link_libraries(_pcd PRIVATE ${PCL_COMMON_LIBRARIES} ${PCL_IO_LIBRARIES})
+
+install(TARGETS _native _pcd LIBRARY DESTINATION scenecut3d)

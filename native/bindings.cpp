@@ -14,117 +14,25 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
-#include <cstring>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include <pcl/pcl_config.h>
 
-#include "scenecut_native.hpp"
+#include "arguments.hpp"
 #include "owt.hpp"
+#include "scenecut_native.hpp"
 
 namespace py = pybind11;
+using namespace scenecut::arguments;
 
 namespace {
 
-// Largest image accepted: PCL indexes points with int and its integral images with unsigned.
-constexpr std::int64_t kMaxPixels = std::int64_t(1) << 28;
 // region_moments: regions beyond the pixel count are necessarily empty; allow this many regardless
 // so that callers may pass a fixed region count for small images, but no more (each region costs
 // ~0.5 kB of accumulators and outputs, written at once).
 constexpr std::int64_t kMinRegionLimit = std::int64_t(1) << 20;
-
-std::string shape_str(const py::array& a) {
-  std::ostringstream s;
-  s << "(";
-  for (py::ssize_t i = 0; i < a.ndim(); ++i) s << (i ? ", " : "") << a.shape(i);
-  s << (a.ndim() == 1 ? ",)" : ")");
-  return s.str();
-}
-
-// `obj` as a numpy array of dtype T with the given shape (-1: any extent). Raises TypeError if it is not a
-// numpy array of dtype T, ValueError if the shape differs.
-template <typename T>
-py::array checked(const py::object& obj, const char* name, const std::vector<py::ssize_t>& shape,
-                  const char* shape_text) {
-  const std::string dtype_name = py::str(py::dtype::of<T>()).cast<std::string>();
-  if (!py::isinstance<py::array>(obj))
-    throw py::type_error(std::string(name) + " must be a numpy " + dtype_name + " array of shape " + shape_text +
-                         ", got " + std::string(py::str(py::type::of(obj).attr("__name__"))));
-  py::array a = py::reinterpret_borrow<py::array>(obj);
-  if (!a.dtype().equal(py::dtype::of<T>()))
-    throw py::type_error(std::string(name) + " must have dtype " + dtype_name + ", got " +
-                         std::string(py::str(a.dtype())));
-  bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
-  for (std::size_t i = 0; ok && i < shape.size(); ++i) ok = shape[i] < 0 || a.shape(i) == shape[i];
-  if (!ok)
-    throw py::value_error(std::string(name) + " must have shape " + shape_text + ", got " + shape_str(a));
-  return a;
-}
-
-// `obj` as a C-contiguous array of dtype T with the given shape (checked()).
-template <typename T>
-py::array_t<T, py::array::c_style> require(const py::object& obj, const char* name,
-                                          const std::vector<py::ssize_t>& shape, const char* shape_text) {
-  py::array a = checked<T>(obj, name, shape, shape_text);
-  // Before any copy: a broadcast view can describe far more pixels than memory holds.
-  if (a.ndim() >= 2 && static_cast<std::int64_t>(a.shape(0)) * a.shape(1) > kMaxPixels)
-    throw py::value_error(std::string(name) + " has " + std::to_string(a.shape(0) * a.shape(1)) + " pixels; at most " +
-                          std::to_string(kMaxPixels) + " (2**28) are supported");
-  // No copy when already C-contiguous (the common case); a contiguous copy otherwise.
-  auto contiguous = py::array_t<T, py::array::c_style>::ensure(a);
-  if (!contiguous) throw std::runtime_error(std::string("cannot make a C-contiguous copy of ") + name);
-  return contiguous;
-}
-
-// `obj` as an array the caller writes into (checked()): C-contiguous and writable, never a copy, whose
-// writes would be lost.
-template <typename T>
-py::array_t<T, py::array::c_style> require_buffer(const py::object& obj, const char* name,
-                                                 const std::vector<py::ssize_t>& shape, const char* shape_text) {
-  py::array a = checked<T>(obj, name, shape, shape_text);
-  if (!(a.flags() & py::array::c_style) || !a.writeable())
-    throw py::value_error(std::string(name) + " must be a writable C-contiguous array (it is written in place)");
-  return py::reinterpret_borrow<py::array_t<T, py::array::c_style>>(a);
-}
-
-struct ImageSize {
-  int height, width;
-  std::size_t pixels() const { return static_cast<std::size_t>(height) * static_cast<std::size_t>(width); }
-};
-
-// (H, W) of an array that require() accepted (so H·W <= kMaxPixels), at least min_side on each side.
-ImageSize image_size(const py::array& xyz, const char* name, int min_side) {
-  const std::int64_t h = xyz.shape(0), w = xyz.shape(1);
-  if (h < min_side || w < min_side)
-    throw py::value_error(std::string(name) + " must be at least " + std::to_string(min_side) + "x" +
-                          std::to_string(min_side) + " pixels, got shape " + shape_str(xyz));
-  return {static_cast<int>(h), static_cast<int>(w)};
-}
-
-void same_size(const py::array& a, const char* name, const ImageSize& size, const char* ref, const char* text) {
-  if (a.shape(0) != size.height || a.shape(1) != size.width)
-    throw py::value_error(std::string(name) + " must have shape " + text + " with (H, W) = (" +
-                          std::to_string(size.height) + ", " + std::to_string(size.width) + ") as " + ref +
-                          ", got " + shape_str(a));
-}
-
-double finite(double value, const char* name) {
-  if (!std::isfinite(value)) throw py::value_error(std::string(name) + " must be finite, got " + std::to_string(value));
-  return value;
-}
-double positive(double value, const char* name) {
-  finite(value, name);
-  if (value <= 0) throw py::value_error(std::string(name) + " must be positive, got " + std::to_string(value));
-  return value;
-}
-double non_negative(double value, const char* name) {
-  finite(value, name);
-  if (value < 0) throw py::value_error(std::string(name) + " must be >= 0, got " + std::to_string(value));
-  return value;
-}
 // fx, fy (i < 2) must be positive, cx, cy finite.
 double positive_or_centre(double value, int i) {
   return i < 2 ? positive(value, i == 0 ? "fx" : "fy") : finite(value, i == 2 ? "cx" : "cy");
@@ -482,88 +390,6 @@ py::tuple lccp_segmentation(const py::object& xyz_obj, const py::object& rgb_obj
   return py::make_tuple(segments, supervoxels);
 }
 
-// numpy type code of a PCLPointField datatype ("" if unknown).
-std::string numpy_format(std::uint8_t datatype) {
-  switch (datatype) {
-    case pcl::PCLPointField::INT8: return "i1";
-    case pcl::PCLPointField::UINT8: return "u1";
-    case pcl::PCLPointField::INT16: return "i2";
-    case pcl::PCLPointField::UINT16: return "u2";
-    case pcl::PCLPointField::INT32: return "i4";
-    case pcl::PCLPointField::UINT32: return "u4";
-    case pcl::PCLPointField::INT64: return "i8";
-    case pcl::PCLPointField::UINT64: return "u8";
-    case pcl::PCLPointField::FLOAT32: return "f4";
-    case pcl::PCLPointField::FLOAT64: return "f8";
-    case pcl::PCLPointField::BOOL: return "?";
-    default: return "";
-  }
-}
-
-py::dict read_pcd(const std::string& path) {
-  scenecut::PCDFile file;
-  {
-    py::gil_scoped_release release;
-    file = scenecut::read_pcd(path);
-  }
-  const pcl::PCLPointCloud2& cloud = file.cloud;
-  py::list fields;
-  for (const auto& f : cloud.fields)
-    fields.append(py::make_tuple(f.name, f.offset, numpy_format(f.datatype), f.count));
-  // The points stay in PCL's buffer, handed to numpy without a copy.
-  auto* data = new std::vector<std::uint8_t>(std::move(file.cloud.data));
-  py::capsule owner(data, [](void* p) { delete static_cast<std::vector<std::uint8_t>*>(p); });
-  py::array_t<std::uint8_t> bytes({static_cast<py::ssize_t>(data->size())}, {py::ssize_t(1)}, data->data(), owner);
-  py::dict out;
-  out["width"] = file.cloud.width;
-  out["height"] = file.cloud.height;
-  out["point_step"] = file.cloud.point_step;
-  out["row_step"] = file.cloud.row_step;
-  out["is_bigendian"] = static_cast<bool>(file.cloud.is_bigendian);
-  out["is_dense"] = static_cast<bool>(file.cloud.is_dense);
-  out["fields"] = fields;
-  out["data"] = bytes;
-  out["origin"] = py::make_tuple(file.origin[0], file.origin[1], file.origin[2], file.origin[3]);
-  out["orientation"] = py::make_tuple(file.orientation[0], file.orientation[1], file.orientation[2], file.orientation[3]);
-  return out;
-}
-
-void write_pcd_xyzrgbl(const std::string& path, const py::object& xyz_obj, const py::object& rgb_obj,
-                       const py::object& labels_obj, bool compressed, const std::array<double, 3>& origin,
-                       const std::array<double, 4>& orientation) {
-  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
-  auto rgb = require<std::uint8_t>(rgb_obj, "rgb", {-1, -1, 3}, "(H, W, 3)");
-  auto labels = require<std::uint32_t>(labels_obj, "labels", {-1, -1}, "(H, W)");
-  const ImageSize size = image_size(xyz, "xyz", 1);
-  same_size(rgb, "rgb", size, "xyz", "(H, W, 3)");
-  same_size(labels, "labels", size, "xyz", "(H, W)");
-  float viewpoint_origin[3], viewpoint_orientation[4];
-  double norm = 0;
-  for (int k = 0; k < 4; ++k) norm += orientation[k] * orientation[k];
-  if (!(std::fabs(std::sqrt(norm) - 1) < 1e-3))
-    throw py::value_error("orientation must be a unit quaternion (w, x, y, z), got norm " + std::to_string(std::sqrt(norm)));
-  for (int k = 0; k < 3; ++k) viewpoint_origin[k] = static_cast<float>(finite(origin[k], "origin"));
-  for (int k = 0; k < 4; ++k) viewpoint_orientation[k] = static_cast<float>(orientation[k]);
-  const float* pxyz = xyz.data();
-  const std::uint8_t* prgb = rgb.data();
-  const std::uint32_t* plabels = labels.data();
-  scenecut::WriteError error;
-  {
-    py::gil_scoped_release release;
-    error = scenecut::write_xyzrgbl_pcd(path, pxyz, prgb, plabels, size.height, size.width, compressed, viewpoint_origin,
-                                        viewpoint_orientation);
-  }
-  // OSError(errno, strerror) as Python's own file errors, else PCL's message.
-  if (error.error_number) {
-    PyErr_SetObject(PyExc_OSError, py::make_tuple(error.error_number, std::strerror(error.error_number)).ptr());
-    throw py::error_already_set();
-  }
-  if (!error.message.empty()) {
-    PyErr_SetString(PyExc_OSError, error.message.c_str());
-    throw py::error_already_set();
-  }
-}
-
 template <typename T>
 py::array_t<T> to_array(const std::vector<T>& values) {
   py::array_t<T> out(static_cast<py::ssize_t>(values.size()));
@@ -838,17 +664,6 @@ PYBIND11_MODULE(_native, m) {
         "example_lccp_segmentation except use_single_camera_transform (voxels in x/z, y/z, log z; PCL's default\n"
         "for organized clouds, the example's -tvoxel). Returns (segments int32 (H, W), supervoxels int32 (H, W)): 0 where the point\n"
         "is invalid or in no supervoxel, else 1..K in row-major order of each label's first pixel.");
-  m.def("read_pcd", &read_pcd, py::arg("path"),
-        "Read a PCD file with PCL's PCDReader (ascii, binary, binary_compressed; any fields). Returns a dict:\n"
-        "width, height, point_step, row_step, is_bigendian, is_dense, fields [(name, offset, numpy type code, count)],\n"
-        "data (uint8 array of height*width*point_step bytes), origin (x, y, z, 0) and orientation (w, x, y, z), the\n"
-        "VIEWPOINT. ValueError when PCL cannot read the file.");
-  m.def("write_pcd_xyzrgbl", &write_pcd_xyzrgbl, py::arg("path"), py::arg("xyz"), py::arg("rgb"), py::arg("labels"),
-        py::arg("compressed") = true, py::arg("origin") = std::array<double, 3>{0, 0, 0},
-        py::arg("orientation") = std::array<double, 4>{1, 0, 0, 0},
-        "Write an organized pcl::PointXYZRGBL cloud with PCL's PCDWriter (binary_compressed, or binary): xyz float32\n"
-        "(H, W, 3), non-finite points written as NaN; rgb uint8 (H, W, 3); labels uint32 (H, W); origin (x, y, z) and\n"
-        "orientation (unit quaternion w, x, y, z): the VIEWPOINT, the sensor's pose in the cloud's frame. OSError on failure.");
   m.def("integrate_tsdf", &integrate_tsdf, py::arg("tsdf"), py::arg("weight"), py::arg("color"), py::arg("keys"),
         py::arg("index"), py::arg("depth"), py::arg("rgb"), py::arg("intrinsic"), py::arg("world_to_camera"),
         py::arg("voxel_size"), py::arg("sdf_trunc"), py::arg("depth_max"), py::arg("threads") = 1,

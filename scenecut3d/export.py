@@ -279,7 +279,7 @@ def _segment_ply(segmentation, segment, geometry, rotation=None) -> bytes:
 
 
 def _save_pcd(tmp: Path, segmentation, compressed: bool, pose=None) -> None:
-    from . import _native
+    from . import _pcd
 
     frame = segmentation.frame
     xyz, viewpoint = frame.xyz, {}
@@ -289,8 +289,8 @@ def _save_pcd(tmp: Path, segmentation, compressed: bool, pose=None) -> None:
         matrix = np.asarray(entry["camera_to_world"])
         xyz = (frame.xyz.astype(np.float64) @ matrix[:3, :3].T + matrix[:3, 3]).astype(np.float32)
         viewpoint = {"origin": entry["translation_m"], "orientation": [w, x, y, z]}
-    _native.write_pcd_xyzrgbl(os.fspath(tmp), xyz, frame.color, segmentation.labels.astype(np.uint32),
-                              compressed=compressed, **viewpoint)
+    _pcd.write_pcd_xyzrgbl(os.fspath(tmp), xyz, frame.color, segmentation.labels.astype(np.uint32),
+                           compressed=compressed, **viewpoint)
 
 
 def _save_open3d_cloud(tmp: Path, cloud) -> None:

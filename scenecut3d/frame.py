@@ -246,12 +246,12 @@ def read_pcd(path) -> PCDFile:
     >>> cloud.points.shape, cloud.points["label"].tolist(), cloud.organized
     ((1, 2), [[7, 0]], False)
     """
-    from . import _native
+    from . import _pcd
 
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise ValueError(f"PCD file not found: {path!r}")
-    raw = _native.read_pcd(path)
+    raw = _pcd.read_pcd(path)
     h, w, step = raw["height"], raw["width"], raw["point_step"]
     data = raw["data"]
     if h * w * step != data.size:

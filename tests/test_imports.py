@@ -112,3 +112,27 @@ def test_terminated_is_one_class_for_the_cli_and_the_batch():
 
     assert cli.Terminated is batch.Terminated
     assert isinstance(batch.Terminated(), SystemExit) and batch.Terminated().code == 143
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process's memory map (/proc/self/maps)")
+def test_segmenting_loads_no_pcd_io_until_a_pcd_file_is_written(tmp_path):
+    """The segmentation core links no PCL I/O (nor the VTK and OpenNI libraries it loads): they come
+    with scenecut3d._pcd, when a PCD file is read or written."""
+    code = (
+        "import scenecut3d\n"
+        "from scenecut3d.export import write_outputs\n"
+        "from scenecut3d.synthetic import generate_scene\n"
+        "def loaded():\n"
+        "    maps = open('/proc/self/maps').read()\n"
+        "    return [name for name in ('libpcl_io', 'libvtk', 'libOpenNI') if name in maps]\n"
+        "seg = scenecut3d.SceneCut()(generate_scene(0, 160, 120).frame())\n"
+        "print(*loaded(), sep=',')\n"
+        f"write_outputs(seg, {str(tmp_path)!r}, pcd=True)\n"
+        "print(*loaded(), sep=',')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    before, after = proc.stdout.splitlines()[-2:]
+    assert before == ""
+    assert "libpcl_io" in after.split(",")
+    assert (tmp_path / "scene.pcd").is_file()

@@ -1,6 +1,6 @@
 """The native functions run concurrently from several Python threads with the same results.
 
-Each function of ``scenecut3d._native`` is called from 4 threads at once (a barrier lines them
+Each function of ``scenecut3d._native`` and ``scenecut3d._pcd`` is called from 4 threads at once (a barrier lines them
 up), each thread on its own input, and every result must equal the single-threaded one bit for
 bit; then all functions run at once, each in its own thread. Also checks, for every function that
 works long enough to tell, that the GIL is released: another Python thread keeps running while
@@ -16,7 +16,7 @@ import threading
 import numpy as np
 import pytest
 
-from scenecut3d import _native
+from scenecut3d import _native, _pcd
 
 H, W, F, CX, CY = 240, 320, 262.5, 159.5, 119.5
 N_THREADS = 4
@@ -67,8 +67,8 @@ _PCD_NAMES = itertools.count()
 def pcd_round_trip(xyz, rgb, labels, read: bool):
     """Write the frame as a labelled PCD under a name of its own; its bytes, or PCL's reading of them."""
     path = f"{_PCD_FOLDER.name}/{next(_PCD_NAMES)}.pcd"
-    _native.write_pcd_xyzrgbl(path, xyz, rgb, np.maximum(labels, 0).astype(np.uint32))
-    return _native.read_pcd(path)["data"] if read else np.fromfile(path, dtype=np.uint8)
+    _pcd.write_pcd_xyzrgbl(path, xyz, rgb, np.maximum(labels, 0).astype(np.uint32))
+    return _pcd.read_pcd(path)["data"] if read else np.fromfile(path, dtype=np.uint8)
 
 
 def tsdf_of(xyz, rgb):
@@ -146,7 +146,8 @@ DETERMINISTIC_PER_INPUT = {"_euclidean_comparator_set_keeps_labels"}  # takes no
 
 
 def test_every_native_function_is_covered():
-    public = {name for name in dir(_native) if callable(getattr(_native, name)) and not name.startswith("__")}
+    public = {name for module in (_native, _pcd) for name in dir(module)
+              if callable(getattr(module, name)) and not name.startswith("__")}
     assert public == set(CALLS)
 
 

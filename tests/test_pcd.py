@@ -16,7 +16,7 @@ import pytest
 
 import scenecut3d
 from scenecut3d import Frame, Intrinsics
-from scenecut3d import _native
+from scenecut3d import _pcd
 from scenecut3d.cli import main
 from scenecut3d.frame import MAX_PINHOLE_RESIDUAL_PX, _pcd_color, backproject, fit_pinhole, read_pcd
 
@@ -44,7 +44,7 @@ def write_binary_xyzrgb(path, xyz, color, viewpoint="0 0 0 1 0 0 0"):
 
 def write_with_pcl(path, frame, labels=None, compressed=True):
     labels = np.zeros(frame.shape, np.uint32) if labels is None else labels.astype(np.uint32)
-    _native.write_pcd_xyzrgbl(os.fspath(path), frame.xyz, frame.color, labels, compressed=compressed)
+    _pcd.write_pcd_xyzrgbl(os.fspath(path), frame.xyz, frame.color, labels, compressed=compressed)
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +139,7 @@ def test_a_viewpoint_moves_the_points_into_the_sensor_frame(tmp_path, small_fram
 def test_an_unorganized_cloud_is_refused_with_the_reason(tmp_path, small_frame):
     valid = small_frame.valid
     path = tmp_path / "flat.pcd"
-    _native.write_pcd_xyzrgbl(str(path), small_frame.xyz[valid][None], small_frame.color[valid][None],
+    _pcd.write_pcd_xyzrgbl(str(path), small_frame.xyz[valid][None], small_frame.color[valid][None],
                               np.zeros((1, valid.sum()), np.uint32))
     with pytest.raises(ValueError, match="unorganized cloud.*height 1.*image grid"):
         Frame.from_pcd(path)
@@ -355,7 +355,7 @@ def test_pcd_writes_are_atomic_and_honour_the_umask(tmp_path, small_segmentation
             f.write(b"half a file")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(_native, "write_pcd_xyzrgbl", crash)
+    monkeypatch.setattr(_pcd, "write_pcd_xyzrgbl", crash)
     with pytest.raises(OSError, match="cannot write scene.pcd.*No space left"):
         seg.export(tmp_path / "scene.pcd")
     assert os.listdir(tmp_path) == ["scene.pcd"] and path.read_bytes() == before
@@ -367,10 +367,10 @@ def test_pcl_writer_errors_are_os_errors(tmp_path, small_frame):
         write_with_pcl(tmp_path / "dir.pcd", small_frame)
     labels = np.zeros(small_frame.shape, np.uint32)
     with pytest.raises(ValueError, match="unit quaternion"):
-        _native.write_pcd_xyzrgbl(str(tmp_path / "q.pcd"), small_frame.xyz, small_frame.color, labels,
+        _pcd.write_pcd_xyzrgbl(str(tmp_path / "q.pcd"), small_frame.xyz, small_frame.color, labels,
                                   orientation=(2.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="labels must have shape"):
-        _native.write_pcd_xyzrgbl(str(tmp_path / "q.pcd"), small_frame.xyz, small_frame.color, labels[1:])
+        _pcd.write_pcd_xyzrgbl(str(tmp_path / "q.pcd"), small_frame.xyz, small_frame.color, labels[1:])
     assert sorted(os.listdir(tmp_path)) == ["dir.pcd"]
 
 
