@@ -4,13 +4,14 @@ Normals, boundaries, the hierarchy and PCL's plane proposals run on the frame re
 ``config.working_max_pixels`` pixels; moments, plane fits and labels use every pixel. A second
 thread runs what does not wait for the stage before: the frame's HSV colours and reliable depth
 beside PCL's normals, PCL's plane proposals (pooled at full resolution) beside the boundary and
-hierarchy stages, so the "planes" timing is only the wait for them.
+hierarchy stages, so the "planes" timing is only the wait for them. :meth:`SceneCut.stream`, whose frames
+overlap already, runs these stages in its workers' own threads.
 """
 
 from __future__ import annotations
 
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from typing import Iterator
 
 from .boundary import DEFAULT_OBJECTNESS_SCALE, BoundaryDetector, detector_from_config
@@ -62,6 +63,10 @@ class SceneCut:
     def __call__(self, data, intrinsics=None, depth_scale: float | None = None) -> Segmentation:
         """Segment a frame: anything :func:`segment_pointcloud` takes (an Open3D ``RGBDImage``, a ``(color, depth)``
         pair, an organized cloud, a :class:`Frame`)."""
+        return self._segment(data, intrinsics, depth_scale, ThreadPoolExecutor(max_workers=1))
+
+    def _segment(self, data, intrinsics, depth_scale, side: Executor) -> Segmentation:
+        """The pipeline, with ``side`` running the stages that do not wait for the one before."""
         timings = {}
         clock = time.perf_counter()
 
@@ -76,7 +81,7 @@ class SceneCut:
         factor = reduction_factor(frame.shape, config.working_max_pixels)
         work = frame.reduced(factor)
         lap("input")
-        with ThreadPoolExecutor(max_workers=1) as side:
+        with side:
             # Work on the frame alone runs beside PCL's normals (native, GIL released), and PCL's
             # plane proposals beside the boundary and hierarchy stages.
             colors_job = side.submit(hsv_cone, frame.color)
@@ -150,7 +155,21 @@ class SceneCut:
             frames = iter(frames)
         except TypeError:
             raise TypeError(f"frames must be an iterable of frames, got {type(frames).__name__}") from None
-        return segment_stream(lambda frame: self(frame, intrinsics, depth_scale), frames, workers, buffer)
+        # The frames overlap already: a second thread per frame would add its memory, not speed.
+        return segment_stream(lambda frame: self._segment(frame, intrinsics, depth_scale, _InCallerThread()), frames,
+                              workers, buffer)
+
+
+class _InCallerThread(Executor):
+    """An executor that runs each call at once, in the thread that submits it."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as error:  # noqa: BLE001 - the future carries it, as a thread pool's does
+            future.set_exception(error)
+        return future
 
 
 def _pcl_plane_proposals(frame, work, work_normals, normals, colors, factor: int, config: SceneCutConfig):

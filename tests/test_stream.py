@@ -50,6 +50,26 @@ def test_results_in_input_order_equal_one_at_a_time(cut, scenes, one_at_a_time):
     assert not stream_threads()
 
 
+def test_frames_streamed_start_no_thread_of_their_own(cut, scenes, one_at_a_time, monkeypatch):
+    """One at a time, a frame runs some stages on a second thread; streamed, its frames overlap
+    already, and each is segmented in its worker's thread alone (a second thread per frame would add
+    its memory, not speed)."""
+    import scenecut3d.pipeline as pipeline
+
+    started = []
+    real = pipeline.ThreadPoolExecutor
+
+    def counting(*args, **kwargs):
+        started.append(threading.current_thread().name)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "ThreadPoolExecutor", counting)
+    assert same(cut(scenes[0].frame()), one_at_a_time[0]) and len(started) == 1
+    results = list(cut.stream([scene.frame() for scene in scenes], workers=2))
+    assert len(started) == 1
+    assert all(same(r, e) for r, e in zip(results, one_at_a_time))
+
+
 def test_every_input_kind_in_one_stream(cut, scenes, one_at_a_time):
     s0, s1, s2, s3 = scenes
     depth_mm = np.round(s2.depth * 1000).astype(np.uint16)
