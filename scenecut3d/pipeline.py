@@ -161,13 +161,14 @@ class SceneCut:
 
 
 class _InCallerThread(Executor):
-    """An executor that runs each call at once, in the thread that submits it."""
+    """An executor that runs each call at once, in the thread that submits it. An exception is the
+    future's, as a thread pool's would be; an interruption (KeyboardInterrupt, SystemExit) is raised at once."""
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
         future = Future()
         try:
             future.set_result(fn(*args, **kwargs))
-        except BaseException as error:  # noqa: BLE001 - the future carries it, as a thread pool's does
+        except Exception as error:
             future.set_exception(error)
         return future
 

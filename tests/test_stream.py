@@ -70,6 +70,21 @@ def test_frames_streamed_start_no_thread_of_their_own(cut, scenes, one_at_a_time
     assert all(same(r, e) for r, e in zip(results, one_at_a_time))
 
 
+def test_a_failing_stage_run_in_the_workers_thread_names_its_frame(cut, scenes, monkeypatch):
+    import scenecut3d.pipeline as pipeline
+
+    class Failure(RuntimeError):
+        pass
+
+    def fail(*args, **kwargs):
+        raise Failure("PCL failed")
+
+    monkeypatch.setattr(pipeline, "propose_planes", fail)
+    with pytest.raises(Failure, match="frame 0 of the stream: PCL failed"):
+        list(cut.stream([scene.frame() for scene in scenes], workers=2))
+    assert not stream_threads()
+
+
 def test_every_input_kind_in_one_stream(cut, scenes, one_at_a_time):
     s0, s1, s2, s3 = scenes
     depth_mm = np.round(s2.depth * 1000).astype(np.uint16)
