@@ -33,6 +33,8 @@ namespace {
 // so that callers may pass a fixed region count for small images, but no more (each region costs
 // ~0.5 kB of accumulators and outputs, written at once).
 constexpr std::int64_t kMinRegionLimit = std::int64_t(1) << 20;
+// integral_normals: a thread per band of rows; more than this is a mistake, not a machine.
+constexpr int kMaxThreads = 64;
 // fx, fy (i < 2) must be positive, cx, cy finite.
 double positive_or_centre(double value, int i) {
   return i < 2 ? positive(value, i == 0 ? "fx" : "fy") : finite(value, i == 2 ? "cx" : "cy");
@@ -56,13 +58,15 @@ scenecut::NormalMethod parse_method(const std::string& method) {
 // ------------------------------------------------------------------------------------------------
 
 py::tuple integral_normals(const py::object& xyz_obj, double max_depth_change_factor, double normal_smoothing_size,
-                           const std::string& method) {
+                           const std::string& method, int threads) {
   auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
   const ImageSize size = image_size(xyz, "xyz", 1);
   positive(max_depth_change_factor, "max_depth_change_factor");
   positive(normal_smoothing_size, "normal_smoothing_size");
   if (normal_smoothing_size > 1e6) throw py::value_error("normal_smoothing_size is unreasonably large (> 1e6 pixels)");
   const scenecut::NormalMethod m = parse_method(method);
+  if (threads < 1 || threads > kMaxThreads)
+    throw py::value_error("threads must be in [1, " + std::to_string(kMaxThreads) + "], got " + std::to_string(threads));
 
   py::array_t<float> normals({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width), py::ssize_t(3)});
   py::array_t<float> curvature({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
@@ -73,7 +77,7 @@ py::tuple integral_normals(const py::object& xyz_obj, double max_depth_change_fa
     py::gil_scoped_release release;
     auto cloud = scenecut::make_xyz_cloud(pxyz, size.height, size.width);
     scenecut::integral_normals(*cloud, static_cast<float>(max_depth_change_factor),
-                               static_cast<float>(normal_smoothing_size), m, normals_out, curvature_out);
+                               static_cast<float>(normal_smoothing_size), m, threads, normals_out, curvature_out);
   }
   return py::make_tuple(normals, curvature);
 }
@@ -610,11 +614,12 @@ PYBIND11_MODULE(_native, m) {
   m.attr("EDGE_ALL") = scenecut::EDGE_ALL;
 
   m.def("integral_normals", &integral_normals, py::arg("xyz"), py::arg("max_depth_change_factor") = 0.02,
-        py::arg("normal_smoothing_size") = 10.0, py::arg("method") = "covariance",
+        py::arg("normal_smoothing_size") = 10.0, py::arg("method") = "covariance", py::arg("threads") = 1,
         "PCL IntegralImageNormalEstimation (depth-dependent smoothing, border ignored) of an organized\n"
         "float32 (H, W, 3) cloud. Returns (normals float32 (H, W, 3), curvature float32 (H, W)), NaN where\n"
         "undefined; normals face the camera at the origin. method: 'covariance', 'average_3d_gradient',\n"
-        "'average_depth_change' or 'simple_3d_gradient' (curvature is only computed by 'covariance').");
+        "'average_depth_change' or 'simple_3d_gradient' (curvature is only computed by 'covariance').\n"
+        "threads (1 to 64): bands of rows estimated at once, the same normals for any number.");
   m.def("region_moments", &region_moments, py::arg("xyz"), py::arg("normals"), py::arg("colors"), py::arg("labels"),
         py::arg("n_regions"),
         "Per-region sums (float64) in one pass: count, sum_x [R,3], sum_xx [R,3,3] over finite xyz; count_n,\n"

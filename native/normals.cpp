@@ -3,8 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
+#include <future>
 #include <limits>
+#include <memory>
 #include <stdexcept>
+#include <vector>
 
 #include <pcl/features/integral_image_normal.h>
 
@@ -86,7 +90,7 @@ NormalCloud::Ptr make_normal_cloud(const float* normals, int height, int width) 
 }
 
 void integral_normals(XYZCloud& cloud, float max_depth_change_factor, float normal_smoothing_size,
-                      NormalMethod method, float* normals_out, float* curvature_out) {
+                      NormalMethod method, int threads, float* normals_out, float* curvature_out) {
   const int height = static_cast<int>(cloud.height), width = static_cast<int>(cloud.width);
   const std::size_t n = cloud.size();
   auto fill_nan = [&] {
@@ -116,29 +120,25 @@ void integral_normals(XYZCloud& cloud, float max_depth_change_factor, float norm
     }
   }
 
-  pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
   using NE = pcl::IntegralImageNormalEstimation<pcl::PointXYZ, pcl::Normal>;
-  switch (method) {
-    case NormalMethod::Covariance: ne.setNormalEstimationMethod(NE::COVARIANCE_MATRIX); break;
-    case NormalMethod::Average3DGradient: ne.setNormalEstimationMethod(NE::AVERAGE_3D_GRADIENT); break;
-    case NormalMethod::AverageDepthChange: ne.setNormalEstimationMethod(NE::AVERAGE_DEPTH_CHANGE); break;
-    case NormalMethod::Simple3DGradient: ne.setNormalEstimationMethod(NE::SIMPLE_3D_GRADIENT); break;
-  }
-  ne.setMaxDepthChangeFactor(max_depth_change_factor);
-  ne.setNormalSmoothingSize(normal_smoothing_size);
-  ne.setDepthDependentSmoothing(true);
-  ne.setBorderPolicy(NE::BORDER_POLICY_IGNORE);
-  // Non-owning pointer to the caller's cloud (it outlives `ne`).
-  ne.setInputCloud(XYZCloud::ConstPtr(&cloud, [](const XYZCloud*) {}));
-  ne.setViewPoint(0.0f, 0.0f, 0.0f);  // normals point toward the camera at the origin
-
-  NormalCloud out;
-  ne.compute(out);
-  if (out.size() != n)
-    throw std::runtime_error("PCL IntegralImageNormalEstimation did not produce one normal per pixel");
-
-  for (std::size_t i = 0; i < n; ++i) {
-    const pcl::Normal& q = out.points[i];
+  auto estimator = [&] {
+    auto ne = std::make_unique<NE>();
+    switch (method) {
+      case NormalMethod::Covariance: ne->setNormalEstimationMethod(NE::COVARIANCE_MATRIX); break;
+      case NormalMethod::Average3DGradient: ne->setNormalEstimationMethod(NE::AVERAGE_3D_GRADIENT); break;
+      case NormalMethod::AverageDepthChange: ne->setNormalEstimationMethod(NE::AVERAGE_DEPTH_CHANGE); break;
+      case NormalMethod::Simple3DGradient: ne->setNormalEstimationMethod(NE::SIMPLE_3D_GRADIENT); break;
+    }
+    ne->setMaxDepthChangeFactor(max_depth_change_factor);
+    ne->setNormalSmoothingSize(normal_smoothing_size);
+    ne->setDepthDependentSmoothing(true);
+    ne->setBorderPolicy(NE::BORDER_POLICY_IGNORE);
+    // Non-owning pointer to the caller's cloud (it outlives the estimator).
+    ne->setInputCloud(XYZCloud::ConstPtr(&cloud, [](const XYZCloud*) {}));
+    ne->setViewPoint(0.0f, 0.0f, 0.0f);  // normals point toward the camera at the origin
+    return ne;
+  };
+  auto write = [&](std::size_t i, const pcl::Normal& q) {
     if (std::isfinite(q.normal_x) && std::isfinite(q.normal_y) && std::isfinite(q.normal_z)) {
       normals_out[3 * i] = q.normal_x;
       normals_out[3 * i + 1] = q.normal_y;
@@ -148,7 +148,56 @@ void integral_normals(XYZCloud& cloud, float max_depth_change_factor, float norm
       normals_out[3 * i] = normals_out[3 * i + 1] = normals_out[3 * i + 2] = kNaN;
       curvature_out[i] = kNaN;
     }
+  };
+
+  const int bands = std::clamp(threads, 1, height - 2 * border);
+  if (bands == 1) {
+    auto ne = estimator();
+    NormalCloud out;
+    ne->compute(out);
+    if (out.size() != n)
+      throw std::runtime_error("PCL IntegralImageNormalEstimation did not produce one normal per pixel");
+    for (std::size_t i = 0; i < n; ++i) write(i, out.points[i]);
+    return;
   }
+  // One band of rows per thread, each PCL's estimator on the whole cloud (its own integral images
+  // and distance map, about an eighth of the work) asked for the band's interior pixels: the same
+  // computePointNormal on the same integral images, so the same normals as one estimator. Interior
+  // pixels only: asked for indices, PCL's BORDER_POLICY_IGNORE also computes the last row and column
+  // of the border, which it leaves undefined on the whole cloud.
+  fill_nan();
+  const int interior_rows = height - 2 * border;
+  auto band = [&](int k) {
+    pcl::IndicesPtr indices(new pcl::Indices);
+    const int v0 = border + interior_rows * k / bands, v1 = border + interior_rows * (k + 1) / bands;
+    indices->reserve(static_cast<std::size_t>(v1 - v0) * static_cast<std::size_t>(width - 2 * border));
+    for (int v = v0; v < v1; ++v)
+      for (int u = border; u < width - border; ++u) indices->push_back(v * width + u);
+    auto ne = estimator();
+    ne->setIndices(indices);
+    NormalCloud out;
+    ne->compute(out);
+    if (out.size() != indices->size())
+      throw std::runtime_error("PCL IntegralImageNormalEstimation did not produce one normal per index");
+    for (std::size_t j = 0; j < indices->size(); ++j) write(static_cast<std::size_t>((*indices)[j]), out.points[j]);
+  };
+  std::vector<std::future<void>> others;
+  others.reserve(static_cast<std::size_t>(bands - 1));
+  for (int k = 1; k < bands; ++k) others.push_back(std::async(std::launch::async, band, k));
+  std::exception_ptr failure;
+  try {
+    band(0);
+  } catch (...) {
+    failure = std::current_exception();
+  }
+  for (auto& other : others) {  // every thread joined before the cloud and outputs it writes go away
+    try {
+      other.get();
+    } catch (...) {
+      if (!failure) failure = std::current_exception();
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
 }
 
 } // namespace scenecut

@@ -37,9 +37,10 @@ NormalCloud::Ptr make_normal_cloud(const float* normals, int height, int width);
 enum class NormalMethod { Covariance, Average3DGradient, AverageDepthChange, Simple3DGradient };
 
 // Writes H×W×3 normals and H×W curvature (NaN where undefined). `cloud` may be modified (points
-// for which PCL's depth-dependent window would leave its integral image are set to NaN).
+// for which PCL's depth-dependent window would leave its integral image are set to NaN). `threads`
+// bands of rows are estimated at once; the result does not depend on their number.
 void integral_normals(XYZCloud& cloud, float max_depth_change_factor, float normal_smoothing_size,
-                      NormalMethod method, float* normals_out, float* curvature_out);
+                      NormalMethod method, int threads, float* normals_out, float* curvature_out);
 
 // ---- 2. region moments (moments.cpp) -------------------------------------------------------------
 struct MomentsOut {

@@ -58,7 +58,7 @@ def _xyz_of(frame_or_xyz, name: str = "xyz") -> np.ndarray:
 
 
 def estimate_normals(xyz, *, max_depth_change_factor: float = 0.02, smoothing_size: float = 10.0,
-                     method: str = "covariance") -> tuple[np.ndarray, np.ndarray]:
+                     method: str = "covariance", threads: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Surface normals of an organized cloud by integral images (PCL ``IntegralImageNormalEstimation``).
 
     Each normal is computed over a square window of about ``smoothing_size + z / 10`` pixels
@@ -76,6 +76,9 @@ def estimate_normals(xyz, *, max_depth_change_factor: float = 0.02, smoothing_si
         Base window size in pixels (PCL's ``normal_smoothing_size``).
     method : {"covariance", "average_3d_gradient", "average_depth_change", "simple_3d_gradient"}
         PCL's estimation method. Only ``"covariance"`` (PCL ``COVARIANCE_MATRIX``) computes a curvature.
+    threads : int, optional
+        Bands of rows estimated at once, each by PCL's estimator on the whole cloud (which builds its
+        own integral images, about an eighth of the work). The normals do not depend on it.
 
     Returns
     -------
@@ -108,7 +111,8 @@ def estimate_normals(xyz, *, max_depth_change_factor: float = 0.02, smoothing_si
         raise TypeError(f"method must be a string, got {type(method).__name__}")
     if method not in NORMAL_METHODS:
         raise ValueError(f"method must be one of {', '.join(NORMAL_METHODS)}; got {method!r}")
-    return _native.integral_normals(xyz, max_depth_change_factor, smoothing_size, method)
+    threads = integer(threads, "threads", minimum=1)
+    return _native.integral_normals(xyz, max_depth_change_factor, smoothing_size, method, threads)
 
 
 # -- region moments --------------------------------------------------------------------------------

@@ -1,11 +1,12 @@
 """The SceneCut pipeline: Frame → BoundaryMap → Hierarchy → NodeScores → Cut → Segmentation.
 
 Normals, boundaries, the hierarchy and PCL's plane proposals run on the frame reduced to at most
-``config.working_max_pixels`` pixels; moments, plane fits and labels use every pixel. A second
-thread runs what does not wait for the stage before: the frame's HSV colours and reliable depth
-beside PCL's normals, PCL's plane proposals (pooled at full resolution) beside the boundary and
-hierarchy stages, so the "planes" timing is only the wait for them. :meth:`SceneCut.stream`, whose frames
-overlap already, runs these stages in its workers' own threads.
+``config.working_max_pixels`` pixels; moments, plane fits and labels use every pixel. PCL's normals
+take two threads (bands of rows); a second thread then runs what does not wait for the stage
+before: the frame's HSV colours, its reliable depth and PCL's plane proposals (pooled at full
+resolution) beside the boundary and hierarchy stages, so the "planes" timing is only the wait for
+them. :meth:`SceneCut.stream`, whose frames overlap already, runs these stages in its workers' own
+threads, one each.
 """
 
 from __future__ import annotations
@@ -63,10 +64,11 @@ class SceneCut:
     def __call__(self, data, intrinsics=None, depth_scale: float | None = None) -> Segmentation:
         """Segment a frame: anything :func:`segment_pointcloud` takes (an Open3D ``RGBDImage``, a ``(color, depth)``
         pair, an organized cloud, a :class:`Frame`)."""
-        return self._segment(data, intrinsics, depth_scale, ThreadPoolExecutor(max_workers=1))
+        return self._segment(data, intrinsics, depth_scale, ThreadPoolExecutor(max_workers=1), normal_threads=2)
 
-    def _segment(self, data, intrinsics, depth_scale, side: Executor) -> Segmentation:
-        """The pipeline, with ``side`` running the stages that do not wait for the one before."""
+    def _segment(self, data, intrinsics, depth_scale, side: Executor, normal_threads: int) -> Segmentation:
+        """The pipeline, with ``side`` running the stages that do not wait for the one before, and
+        PCL's normals on ``normal_threads`` threads."""
         timings = {}
         clock = time.perf_counter()
 
@@ -82,16 +84,16 @@ class SceneCut:
         work = frame.reduced(factor)
         lap("input")
         with side:
-            # Work on the frame alone runs beside PCL's normals (native, GIL released), and PCL's
-            # plane proposals beside the boundary and hierarchy stages.
-            colors_job = side.submit(hsv_cone, frame.color)
-            reliable_job = side.submit(reliable_depth, frame.depth) if config.min_segment_pixels else None  # 0: nothing absorbed
+            # PCL's normals take both cores (bands of rows, GIL released); then the work on the frame
+            # alone and PCL's plane proposals run beside the boundary and hierarchy stages.
             work_normals, _ = estimate_normals(work.xyz, max_depth_change_factor=config.max_depth_change_factor,
-                                               smoothing_size=config.normal_smoothing_size)
+                                               smoothing_size=config.normal_smoothing_size, threads=normal_threads)
             normals = upsample(work_normals, factor, frame.shape)
             lap("normals")
-            colors = colors_job.result()
-            planes_job = (side.submit(_pcl_plane_proposals, frame, work, work_normals, normals, colors, factor, config)
+            colors_job = side.submit(hsv_cone, frame.color)
+            reliable_job = side.submit(reliable_depth, frame.depth) if config.min_segment_pixels else None  # 0: nothing absorbed
+            planes_job = (side.submit(lambda: _pcl_plane_proposals(frame, work, work_normals, normals, colors_job.result(),
+                                                                   factor, config))
                           if config.pcl_plane_candidates else None)
             boundary = self.boundary_detector(work, work_normals)
             lap("boundary")
@@ -100,6 +102,7 @@ class SceneCut:
             lap("hierarchy")
             proposals = planes_job.result() if planes_job else None
             lap("planes")
+        colors = colors_job.result()
         scores = score_nodes(frame, normals, hierarchy, config, proposals, colors)
         lap("scores")
         cut = optimal_cut(hierarchy.tree, scores.node_score)
@@ -156,8 +159,8 @@ class SceneCut:
         except TypeError:
             raise TypeError(f"frames must be an iterable of frames, got {type(frames).__name__}") from None
         # The frames overlap already: a second thread per frame would add its memory, not speed.
-        return segment_stream(lambda frame: self._segment(frame, intrinsics, depth_scale, _InCallerThread()), frames,
-                              workers, buffer)
+        return segment_stream(lambda frame: self._segment(frame, intrinsics, depth_scale, _InCallerThread(),
+                                                          normal_threads=1), frames, workers, buffer)
 
 
 class _InCallerThread(Executor):

@@ -103,6 +103,42 @@ def test_frame_and_array_inputs_agree(plane_frame):
         np.testing.assert_array_equal(x, y)
 
 
+@pytest.mark.parametrize("method", g.NORMAL_METHODS)
+def test_normals_on_several_threads_are_the_same(sphere_scene, method):
+    """Each thread's band of rows gets PCL's normals of the whole cloud's integral images: bit for bit
+    those of one thread, for any number of bands, any window and with holes and the border."""
+    frame, _, _ = sphere_scene
+    xyz = frame.xyz.copy()
+    xyz[np.random.default_rng(1).random(xyz.shape[:2]) < 0.05] = np.nan
+    for smoothing_size in (4.0, 10.0, 25.5):
+        one = g.estimate_normals(xyz, smoothing_size=smoothing_size, method=method)
+        assert np.isfinite(one[0]).any()
+        for threads in (2, 3, 7):
+            several = g.estimate_normals(xyz, smoothing_size=smoothing_size, method=method, threads=threads)
+            for a, b in zip(one, several):
+                np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("rows", [21, 22, 23])  # an interior of 1, 2 and 3 rows: fewer bands than threads
+def test_normals_of_a_few_rows_on_more_threads_than_rows(rows):
+    xyz = np.zeros((rows, 40, 3), np.float32)  # a slanted plane
+    xyz[..., 0], xyz[..., 1], xyz[..., 2] = np.arange(40) * 0.01, np.arange(rows)[:, None] * 0.01, 1.0 + np.arange(40) * 0.002
+    one = g.estimate_normals(xyz)
+    for a, b in zip(one, g.estimate_normals(xyz, threads=8)):
+        np.testing.assert_array_equal(a, b)
+    assert np.isfinite(one[0]).all(-1).sum() == (rows - 20) * 20  # the interior, 10 px from every border
+
+
+def test_normal_threads_are_checked():
+    xyz = np.ones((30, 30, 3), np.float32)
+    with pytest.raises(ValueError, match="threads"):
+        g.estimate_normals(xyz, threads=0)
+    with pytest.raises(TypeError, match="threads"):
+        g.estimate_normals(xyz, threads=2.0)
+    with pytest.raises(ValueError, match=r"threads must be in \[1, 64\], got 65"):
+        _native.integral_normals(xyz, 0.02, 10.0, "covariance", 65)
+
+
 @pytest.mark.parametrize("method", ["average_3d_gradient", "simple_3d_gradient", "average_depth_change"])
 def test_other_methods(plane_frame, method):
     normals, curvature = g.estimate_normals(plane_frame, method=method)

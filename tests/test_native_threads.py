@@ -117,7 +117,9 @@ POSE = np.array([[np.cos(0.3), 0.0, np.sin(0.3), 0.5], [0.0, 1.0, 0.0, -0.2], [-
                  [0.0, 0.0, 0.0, 1.0]])
 
 CALLS = {
-    "integral_normals": lambda xyz, rgb, labels, normals: _native.integral_normals(xyz, 0.02, 10.0, "covariance"),
+    # One thread, and three bands of rows on threads of its own.
+    "integral_normals": lambda xyz, rgb, labels, normals: (
+        _native.integral_normals(xyz, 0.02, 10.0, "covariance") + _native.integral_normals(xyz, 0.02, 10.0, "covariance", 3)),
     "region_moments": lambda xyz, rgb, labels, normals: _native.region_moments(
         xyz, normals, rgb.astype(np.float32) / 255, labels, N_REGIONS),
     "organized_edges": lambda xyz, rgb, labels, normals: _native.organized_edges(xyz, rgb, normals),
