@@ -163,8 +163,8 @@ void integral_normals(XYZCloud& cloud, float max_depth_change_factor, float norm
   // One band of rows per thread, each PCL's estimator on the whole cloud (its own integral images
   // and distance map, about an eighth of the work) asked for the band's interior pixels: the same
   // computePointNormal on the same integral images, so the same normals as one estimator. Interior
-  // pixels only: asked for indices, PCL's BORDER_POLICY_IGNORE also computes the last row and column
-  // of the border, which it leaves undefined on the whole cloud.
+  // pixels only: asked for indices, PCL's BORDER_POLICY_IGNORE also computes the innermost row and
+  // column of the bottom and right borders, which it leaves undefined on the whole cloud.
   fill_nan();
   const int interior_rows = height - 2 * border;
   auto band = [&](int k) {
