@@ -84,8 +84,8 @@ class SceneCut:
         work = frame.reduced(factor)
         lap("input")
         with side:
-            # PCL's normals take both cores (bands of rows, GIL released); then the work on the frame
-            # alone and PCL's plane proposals run beside the boundary and hierarchy stages.
+            # PCL's normals (normal_threads bands of rows, GIL released) first; then the work on the
+            # frame alone and PCL's plane proposals run beside the boundary and hierarchy stages.
             work_normals, _ = estimate_normals(work.xyz, max_depth_change_factor=config.max_depth_change_factor,
                                                smoothing_size=config.normal_smoothing_size, threads=normal_threads)
             normals = upsample(work_normals, factor, frame.shape)
