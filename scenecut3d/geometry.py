@@ -77,8 +77,8 @@ def estimate_normals(xyz, *, max_depth_change_factor: float = 0.02, smoothing_si
     method : {"covariance", "average_3d_gradient", "average_depth_change", "simple_3d_gradient"}
         PCL's estimation method. Only ``"covariance"`` (PCL ``COVARIANCE_MATRIX``) computes a curvature.
     threads : int, optional
-        Bands of rows estimated at once, each by PCL's estimator on the whole cloud (which builds its
-        own integral images, about an eighth of the work). The normals do not depend on it.
+        Bands of rows estimated at once (1 to 64), each by PCL's estimator on the whole cloud (which
+        builds its own integral images, about an eighth of the work). The normals do not depend on it.
 
     Returns
     -------
