@@ -13,6 +13,7 @@ import operator
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import cv2
 import numpy as np
 from scipy import ndimage as ndi
 
@@ -576,6 +577,9 @@ _ALIGNED_SHARE = 0.8
 _ON_PLANE_SIGMAS = 2.0
 #: Distance (px at 640 × 480) to either side of a contour at which convexity is measured.
 _CONVEX_REACH = 4
+#: A point of an absorbed small region farther than this many σ of Eq. 8's distance term from the
+#: plane that took it is off the plane (the band holding 99.7 % of a Gaussian's samples).
+_OFF_PLANE_SIGMAS = 3.0
 #: Angle (degrees) between normals within which a concave connection counts as convex: LCCP's
 #: concavity tolerance (its default in PCL), for the noise of nearly flat connections.
 _CONCAVITY_TOLERANCE = 10.0
@@ -662,6 +666,59 @@ def _contour_pairs(contours: _Contours, group_id: np.ndarray, n_groups: int):
     convex_share = total(contours.convex) / np.maximum(total(contours.oriented), 1)
     first, second = np.divmod(pairs, n_groups)
     return first, second, length, meet_share, convex_share, total(contours.level) / np.maximum(length, 1)
+
+
+def _fringes_off_planes(frame: Frame, labels: np.ndarray, scored_labels: np.ndarray, planes: np.ndarray,
+                        config: SceneCutConfig) -> np.ndarray:
+    """``labels`` with the points of absorbed small regions that lie off the plane which took them
+    given to a segment near them that they fit.
+
+    Small regions are absorbed into a neighbouring leaf before the cut (:attr:`Hierarchy.scored_labels`
+    −1) and never enter a fit. Along a depth edge they are the sensor's mixed pixels and shadow
+    fringes, whose depth lies between the two surfaces: a plane that took them would report points
+    farther than ``_OFF_PLANE_SIGMAS`` σ (Eq. 8's σ = ``sqrt(σd² + noise(z)²)``) off its surface.
+    Such a point joins the segment of highest, else of lowest, id within half the side of a square
+    of ``min_segment_pixels`` (the largest region absorbed; 9 px at the default 300) that is not its
+    plane and that it fits: an object (the outline of the thing in front), or a plane it lies on.
+    Without one, it stays.
+    """
+    # The highest and lowest ids within the reach: the segments on either side of a border (ids fit
+    # 16 bits, which OpenCV's morphology takes, unless a frame keeps more than 65 535 segments).
+    reach = max(1, round(np.sqrt(config.scaled("min_segment_pixels", labels.size)) / 2))
+    window = (2 * reach + 1, 2 * reach + 1)
+    if labels.max() < 2**16:
+        ids, kernel = labels.astype(np.uint16), np.ones(window, np.uint8)
+        highest, lowest = cv2.dilate(ids, kernel), cv2.erode(ids, kernel)
+    else:
+        highest, lowest = ndi.grey_dilation(labels, size=window), ndi.grey_erosion(labels, size=window)
+    # Only the points of absorbed pixels with another segment within the reach can move.
+    candidates = np.flatnonzero((highest != lowest) & (scored_labels < 0))
+    points = np.take(frame.xyz.reshape(-1, 3), candidates, axis=0).astype(np.float64)
+    own = labels.ravel()[candidates]
+    keep = np.isfinite(points[:, 2]) & ~np.isnan(planes[own - 1, 0])  # a point, in a plane
+    candidates, own, points = candidates[keep], own[keep], points[keep]
+    if not len(candidates):
+        return labels
+    tolerance = _OFF_PLANE_SIGMAS * np.sqrt(config.sigma_d**2 + axial_noise(points[:, 2]) ** 2)
+
+    def fits(segment, index):  # objects take any point; a plane, those within its tolerance
+        plane = planes[segment - 1]
+        with np.errstate(invalid="ignore"):
+            distance = np.abs(np.einsum("ij,ij->i", points[index], plane[:, :3]) + plane[:, 3])
+            return np.isnan(plane[:, 0]) | (distance <= tolerance[index])
+
+    off = np.flatnonzero(~fits(own, slice(None)))
+    target = own[off]
+    for near in (lowest, highest):  # the highest, where both fit
+        candidate = near.ravel()[candidates[off]].astype(labels.dtype)
+        take = (candidate != own[off]) & fits(candidate, off)
+        target[take] = candidate[take]
+    moved = target != own[off]
+    if not moved.any():
+        return labels
+    labels = labels.copy()
+    labels.ravel()[candidates[off[moved]]] = target[moved]
+    return labels
 
 
 def _plane_continuations(frame: Frame, normals: np.ndarray, contours: _Contours, group_of_leaf: np.ndarray,
@@ -846,12 +903,14 @@ def assemble_segmentation(frame: Frame, normals: np.ndarray, boundary: BoundaryM
     unassigned = labels == 0
     if unassigned.any() and n_segments:
         labels = labels[tuple(ndi.distance_transform_edt(unassigned, return_distances=False, return_indices=True))]
-
-    # Per segment, in one native pass: pixel and colour sums, pixel box, its valid points (grouped by
-    # segment, raster order within), their float64 sums and extent, and for planes Σ residual² and Σ z³.
     plane_groups = order[is_plane[order]]
     planes = np.full((n_segments, 4), np.nan)
     planes[segment_of_group[plane_groups] - 1] = np.column_stack([group_normals[plane_groups], group_offsets[plane_groups]])
+    if n_segments:
+        labels = _fringes_off_planes(frame, labels, hierarchy.scored_labels, planes, config)
+
+    # Per segment, in one native pass: pixel and colour sums, pixel box, its valid points (grouped by
+    # segment, raster order within), their float64 sums and extent, and for planes Σ residual² and Σ z³.
     table = _native.segment_table(np.ascontiguousarray(labels, dtype=np.int32), n_segments, frame.xyz, frame.valid,
                                   frame.color, planes)
     pixel_count, point_start, indices = table["pixel_count"], table["point_start"], table["indices"]

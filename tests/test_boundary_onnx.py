@@ -243,6 +243,16 @@ def test_unusable_models_are_clear_errors(tmp_path, sobel):
         OnnxBoundaryDetector(sobel, threads=0)
 
 
+def test_session_runs_each_shape_without_a_kept_memory_plan(sobel, small_frame, small_normals):
+    detector = OnnxBoundaryDetector(sobel, threads=2)
+    options = detector.session.get_session_options()
+    assert options.intra_op_num_threads == 2 and not options.enable_mem_pattern
+    # frames of different sizes through the one session
+    for step in (1, 2):
+        frame = small_frame.reduced(step)
+        assert detector(frame, small_normals[::step, ::step]).strength.shape == frame.shape
+
+
 def test_missing_onnxruntime_says_what_to_install(monkeypatch, sobel):
     monkeypatch.setitem(sys.modules, "onnxruntime", None)
     with pytest.raises(ImportError, match=r"needs onnxruntime: pip install onnxruntime"):

@@ -342,3 +342,81 @@ def test_a_union_is_named_by_its_part_with_the_most_points():
     contours = _Contours(sides, np.full(3 * n, 0.2), yes, yes, yes, yes)
     target = _convex_unions(contours, np.arange(4), np.array([False, False, False, True]), np.array([5, 50, 7, 900]))
     np.testing.assert_array_equal(target, [1, 1, 1, 3])
+
+
+# -- absorbed fringes off the plane that took them -------------------------------------------------
+
+def _fringe_case():
+    """A wall at 2 m (segment 1, a plane) with a box at 1 m (segment 2) in its middle and a floor
+    plane (segment 3) below, 60 × 80 px. Absorbed small regions (scored label −1), all labelled wall:
+    a mixed-pixel ring at 1.5 m round the box, a 2 × 2 patch at 1.5 m far from anything but the wall,
+    a 2 × 2 patch on the wall itself, and a row just above the floor that lies on the floor's plane."""
+    from scenecut3d.frame import backproject
+
+    h, w = 60, 80
+    intrinsics = Intrinsics(w, h, 60.0, 60.0, (w - 1) / 2, (h - 1) / 2)
+    depth = np.full((h, w), 2.0, np.float32)
+    labels = np.ones((h, w), np.int32)
+    depth[20:30, 30:40], labels[20:30, 30:40] = 1.0, 2
+    v, _ = np.mgrid[0:h, 0:w]
+    floor_depth = 1.0 * intrinsics.fy / np.maximum(v - intrinsics.cy, 1e-6)  # the plane y = 1 m
+    floor = v >= 50
+    depth[floor], labels[floor] = floor_depth[floor], 3
+    absorbed = np.zeros((h, w), bool)
+    ring = np.zeros((h, w), bool)
+    ring[19:31, 29:41] = True
+    ring[20:30, 30:40] = False
+    depth[ring], absorbed[ring] = 1.5, True
+    depth[5:7, 5:7], absorbed[5:7, 5:7] = 1.5, True  # off the wall, 20 px from the box
+    absorbed[5:7, 70:72] = True  # on the wall
+    depth[49], absorbed[49] = floor_depth[49], True  # on the floor's plane, 1 px above it
+    frame = Frame(backproject(depth, intrinsics), np.zeros((h, w, 3), np.uint8), intrinsics)
+    scored = np.where(absorbed, -1, 0).astype(np.int32)
+    planes = np.array([[0.0, 0.0, -1.0, 2.0], [np.nan] * 4, [0.0, -1.0, 0.0, 1.0]])
+    return frame, labels, scored, planes, ring
+
+
+def test_mixed_pixels_a_plane_took_go_to_the_object_they_outline():
+    from scenecut3d.segmentation import _fringes_off_planes
+
+    frame, labels, scored, planes, ring = _fringe_case()
+    out = _fringes_off_planes(frame, labels, scored, planes, SceneCutConfig())
+    assert (out[ring] == 2).all()  # the ring round the box
+    assert (out[5:7, 5:7] == 1).all()  # off the wall but no segment near: it stays
+    assert (out[5:7, 70:72] == 1).all()  # on the wall: it stays
+    assert (out[49] == 3).all()  # on the floor's plane, beside it: the floor takes it
+    changed = ring.copy()
+    changed[49] = True
+    np.testing.assert_array_equal(out[~changed], labels[~changed])  # nothing else moves
+    assert labels[ring].tolist() == [1] * int(ring.sum())  # the input is not modified
+
+
+def test_only_absorbed_points_off_a_plane_move():
+    from scenecut3d.segmentation import _fringes_off_planes
+
+    frame, labels, scored, planes, ring = _fringe_case()
+    unabsorbed = np.zeros_like(scored)  # the same pixels, but regions of their own that the cut put in the wall
+    np.testing.assert_array_equal(_fringes_off_planes(frame, labels, unabsorbed, planes, SceneCutConfig()), labels)
+    objects_only = np.full_like(planes, np.nan)  # no plane: nothing is off one
+    np.testing.assert_array_equal(_fringes_off_planes(frame, labels, scored, objects_only, SceneCutConfig()), labels)
+
+
+def test_planes_of_real_scenes_hold_no_far_off_absorbed_points(scenes):
+    """On the pipeline's segmentations: an absorbed point off its plane has no segment it fits within reach."""
+    from scenecut3d.segmentation import _OFF_PLANE_SIGMAS
+    from scenecut3d.sensor import axial_noise
+
+    for scene in scenes:
+        seg = SceneCut()(scene.frame())
+        xyz = seg.frame.xyz.reshape(-1, 3).astype(np.float64)
+        absorbed = seg.hierarchy.scored_labels.ravel() < 0
+        kind = {s.id: s.kind for s in seg.segments}
+        for plane in seg.planes:
+            points = xyz[plane.indices]
+            tolerance = _OFF_PLANE_SIGMAS * np.sqrt(seg.config.sigma_d ** 2 + axial_noise(points[:, 2]) ** 2)
+            off = plane.indices[(np.abs(points @ plane.plane[:3] + plane.plane[3]) > tolerance) & absorbed[plane.indices]]
+            rows, cols = np.divmod(off, seg.labels.shape[1])
+            reach = max(1, round(np.sqrt(seg.config.scaled("min_segment_pixels", seg.labels.size)) / 2))
+            for r, c in zip(rows, cols):
+                near = seg.labels[max(r - reach, 0):r + reach + 1, max(c - reach, 0):c + reach + 1]
+                assert not any(kind[i] == "object" for i in np.unique(near).tolist() if i != plane.id)

@@ -195,6 +195,9 @@ class OnnxBoundaryDetector:
             raise ValueError(f"boundary model {os.fspath(self.path)!r} does not exist or is not a file")
         options = ort.SessionOptions()
         options.intra_op_num_threads = 1 if threads is None else integer(threads, "threads", minimum=1)
+        # The memory pattern plans one block per input shape and keeps it; frames of a stream then each hold one
+        # (about 6 MB at 320×240 with two at once), at no gain in time (measured).
+        options.enable_mem_pattern = False
         try:
             self.session = ort.InferenceSession(os.fspath(self.path), options,
                                                 providers=list(providers or ("CPUExecutionProvider",)))
