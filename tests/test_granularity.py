@@ -401,8 +401,8 @@ def test_only_absorbed_points_off_a_plane_move():
     np.testing.assert_array_equal(_fringes_off_planes(frame, labels, scored, objects_only, SceneCutConfig()), labels)
 
 
-def test_planes_of_real_scenes_hold_no_far_off_absorbed_points(scenes):
-    """On the pipeline's segmentations: an absorbed point off its plane has no segment it fits within reach."""
+def test_no_plane_of_a_generated_scene_keeps_an_off_plane_fringe_beside_an_object(scenes):
+    """On the pipeline's segmentations: no absorbed point off its plane has an object within the reach."""
     from scenecut3d.segmentation import _OFF_PLANE_SIGMAS
     from scenecut3d.sensor import axial_noise
 
