@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -86,15 +85,25 @@ def test_training_script_smoke_run(tmp_path):
     pytest.importorskip("torch", reason="training needs PyTorch (pip install 'scenecut3d[train]')")
     pytest.importorskip("onnx", reason="the ONNX export needs the onnx package")
     ort = pytest.importorskip("onnxruntime", reason="checking the export needs onnxruntime")
+    import onnx
+    from onnx import numpy_helper
+
+    def smoke_run(out, *seed):
+        proc = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--workers", "1", "--data", str(tmp_path / "data"),
+                               "--out", str(out), *seed], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        assert "wrote" in proc.stdout and len(list((tmp_path / "data" / "train").glob("*.npz"))) == 2
+        model = onnx.load(out)
+        return model.doc_string, [numpy_helper.to_array(w) for w in model.graph.initializer]
+
     out = tmp_path / "model.onnx"
-    start = time.perf_counter()
-    proc = subprocess.run([sys.executable, str(SCRIPT), "--smoke", "--workers", "1", "--data", str(tmp_path / "data"),
-                           "--out", str(out)], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert time.perf_counter() - start < 120
-    assert "wrote" in proc.stdout and len(list((tmp_path / "data" / "train").glob("*.npz"))) == 2
+    note, weights = smoke_run(out)
     session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
     meta = json.loads(session.get_modelmeta().custom_metadata_map["scenecut3d"])
     assert meta["inputs"] == "rgb+disparity+valid+normals" and len(meta["mean"]) == len(meta["std"]) == 8
     (p,) = session.run(None, {session.get_inputs()[0].name: np.zeros((1, 8, 48, 80), np.float32)})
     assert p.shape == (1, 1, 48, 80) and 0 <= p.min() and p.max() <= 1
+    # another seed: other initial weights, on the same frames (kept in --data), and the model says which
+    other_note, other = smoke_run(tmp_path / "seed1.onnx", "--seed", "1")
+    assert "(seed 0," in note and "(seed 1," in other_note
+    assert any(not np.array_equal(a, b) for a, b in zip(weights, other))

@@ -16,6 +16,7 @@ Generate → train → export, from a fixed seed, on the CPU:
     pip install -e '.[train]'
     python tools/train_boundary_model.py                       # the committed model (about 40 min on 2 cores)
     python tools/train_boundary_model.py --smoke --out /tmp/m.onnx   # about 10 s
+    python tools/train_boundary_model.py --seed 1 --out /tmp/m1.onnx # another seed on the same frames
 """
 
 from __future__ import annotations
@@ -100,7 +101,7 @@ def load_sample(path: Path):
 # Model
 
 
-def build_model(width: tuple[int, ...] = (16, 32, 48, 64), in_channels: int = 8):
+def build_model(width: tuple[int, ...] = (16, 32, 48, 64), in_channels: int = 8, seed: int = SEED):
     """The boundary network: a U-Net over strides 2, 4, 8, 16 whose stride-2 logits are upsampled bilinearly."""
     import torch
     from torch import nn
@@ -133,7 +134,7 @@ def build_model(width: tuple[int, ...] = (16, 32, 48, 64), in_channels: int = 8)
                 y = self.up[i](y + skip)
             return F.interpolate(self.head(y), size=x.shape[2:], mode="bilinear", align_corners=False)
 
-    torch.manual_seed(SEED)
+    torch.manual_seed(seed)
     return BoundaryNet()
 
 
@@ -222,16 +223,16 @@ def validation_f(net, samples, mean, std, thresholds: int = 25) -> float:
 
 
 def train(train_paths, val_paths, *, steps: int, batch: int, crop: tuple[int, int], width, lr: float,
-          eval_every: int, log=print):
-    """Train from the fixed seed; returns (best network, mean, std, history)."""
+          eval_every: int, seed: int = SEED, log=print):
+    """Train from ``seed`` (the initial weights and the crops); returns (best network, mean, std, history)."""
     import copy
 
     import torch
 
     from scenecut3d.synthetic.randomized import border_target
 
-    torch.manual_seed(SEED)
-    rng = np.random.default_rng(SEED)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
     start = time.time()
     mean, std = channel_statistics(train_paths)
     mean_a, std_a = np.array(mean, np.float32)[:, None, None], np.array(std, np.float32)[:, None, None]
@@ -242,7 +243,7 @@ def train(train_paths, val_paths, *, steps: int, batch: int, crop: tuple[int, in
     mirror_shift = -2 * mean[NORMAL_X] / std[NORMAL_X]
     log(f"encoded {len(frames)} training frames ({time.time() - start:.0f} s)")
     val = [load_sample(path) for path in val_paths]
-    net = build_model(width, in_channels=len(mean))
+    net = build_model(width, in_channels=len(mean), seed=seed)
     optimizer = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimizer, max_lr=lr, total_steps=steps, pct_start=0.05)
     best, best_f, history = None, -1.0, []
@@ -309,6 +310,10 @@ def main(argv=None):
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--eval-every", type=int, default=250)
+    parser.add_argument("--seed", type=int, default=SEED,
+                        help="the initial weights' and the crops' seed [%(default)s: the shipped model's]; the frames "
+                             "are the same for every seed. Compare training recipes over several seeds: the seed "
+                             "alone moves the real frames' Overlap F by about 0.03 (benchmarks/README)")
     parser.add_argument("--smoke", action="store_true", help="a tiny configuration that runs in seconds")
     args = parser.parse_args(argv)
     width, crop, lr = (16, 32, 48, 64), (160, 224), 3e-3
@@ -324,11 +329,11 @@ def main(argv=None):
     print(f"data: {len(train_paths)} training + {len(val_paths)} validation frames in {args.data} ({time.time() - t0:.0f} s)")
     t1 = time.time()
     net, mean, std, history = train(train_paths, val_paths, steps=args.steps, batch=args.batch, crop=crop, width=width,
-                                    lr=lr, eval_every=args.eval_every)
+                                    lr=lr, eval_every=args.eval_every, seed=args.seed)
     best = max(history, key=lambda h: h["val_f"])
     params = sum(p.numel() for p in net.parameters())
     print(f"trained in {time.time() - t1:.0f} s; {params} parameters; best validation ODS F {best['val_f']:.4f} at step {best['step']}")
-    note = (f"scenecut3d boundary model: tools/train_boundary_model.py (seed {SEED}, {args.train_frames} frames, "
+    note = (f"scenecut3d boundary model: tools/train_boundary_model.py (seed {args.seed}, {args.train_frames} frames, "
             f"{args.steps} steps of {args.batch}), validation ODS F {best['val_f']:.4f} at step {best['step']}")
     export(net, mean, std, args.out, note)
     print(f"wrote {args.out} ({args.out.stat().st_size / 1024:.0f} KiB)")
