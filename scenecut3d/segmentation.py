@@ -670,8 +670,8 @@ def _contour_pairs(contours: _Contours, group_id: np.ndarray, n_groups: int):
 
 def _fringes_off_planes(frame: Frame, labels: np.ndarray, scored_labels: np.ndarray, planes: np.ndarray,
                         config: SceneCutConfig) -> np.ndarray:
-    """``labels`` with the points of absorbed small regions that lie off the plane which took them
-    given to a segment near them that they fit.
+    """``labels`` (ids 1 to ``len(planes)``) with the points of absorbed small regions that lie off
+    the plane which took them given to a segment near them that they fit.
 
     Small regions are absorbed into a neighbouring leaf before the cut (:attr:`Hierarchy.scored_labels`
     −1) and never enter a fit. Along a depth edge they are the sensor's mixed pixels and shadow
@@ -682,11 +682,11 @@ def _fringes_off_planes(frame: Frame, labels: np.ndarray, scored_labels: np.ndar
     plane and that it fits: an object (the outline of the thing in front), or a plane it lies on.
     Without one, it stays.
     """
-    # The highest and lowest ids within the reach: the segments on either side of a border (ids fit
-    # 16 bits, which OpenCV's morphology takes, unless a frame keeps more than 65 535 segments).
+    # The highest and lowest ids within the reach: the segments on either side of a border (ids, 1 to
+    # len(planes), fit 16 bits, which OpenCV's morphology takes, unless a frame keeps 65 536 segments).
     reach = max(1, round(np.sqrt(config.scaled("min_segment_pixels", labels.size)) / 2))
     window = (2 * reach + 1, 2 * reach + 1)
-    if labels.max() < 2**16:
+    if len(planes) < 2**16:
         ids, kernel = labels.astype(np.uint16), np.ones(window, np.uint8)
         highest, lowest = cv2.dilate(ids, kernel), cv2.erode(ids, kernel)
     else:
