@@ -29,6 +29,8 @@ pybind11_add_module(_native
     native/bindings.cpp
     native/normals.cpp
     native/moments.cpp
+    native/depth.cpp
+    native/contours.cpp
     native/edges.cpp
     native/organized_segmentation.cpp
     native/lccp.cpp

@@ -159,6 +159,66 @@ void keep_plane_inliers(const py::object& labels_obj, const py::object& xyz_obj,
                           " at pixel (" + std::to_string(bad / size.width) + ", " + std::to_string(bad % size.width) + ")");
 }
 
+py::array_t<bool> reliable_depth(const py::object& depth_obj, double max_step) {
+  auto depth = require<float>(depth_obj, "depth", {-1, -1}, "(H, W)");
+  non_negative(max_step, "max_step");
+  const int height = static_cast<int>(depth.shape(0)), width = static_cast<int>(depth.shape(1));
+  py::array_t<bool> out({height, width});
+  auto* po = reinterpret_cast<std::uint8_t*>(out.mutable_data());
+  {
+    py::gil_scoped_release release;
+    scenecut::reliable_depth(depth.data(), height, width, static_cast<float>(max_step), po);
+  }
+  return out;
+}
+
+template <typename T>
+py::array_t<T> pair_rows(const std::vector<T>& a, const std::vector<T>& b) {
+  py::array_t<T> out({py::ssize_t(2), static_cast<py::ssize_t>(a.size())});
+  std::copy(a.begin(), a.end(), out.mutable_data());
+  std::copy(b.begin(), b.end(), out.mutable_data() + a.size());
+  return out;
+}
+
+py::array_t<bool> flags(const std::vector<std::uint8_t>& values) {
+  py::array_t<bool> out(static_cast<py::ssize_t>(values.size()));
+  std::copy(values.begin(), values.end(), reinterpret_cast<std::uint8_t*>(out.mutable_data()));
+  return out;
+}
+
+py::dict contour_pairs(const py::object& leaf_obj, const py::object& group_obj, const py::object& normals_obj,
+                       const py::object& xyz_obj, int reach, double continuous_step, double flat_cos) {
+  auto leaf = require<std::int32_t>(leaf_obj, "leaf_labels", {-1, -1}, "(H, W)");
+  const ImageSize size = image_size(leaf, "leaf_labels", 1);
+  auto group = require<std::int64_t>(group_obj, "group_of_leaf", {-1}, "(L,)");
+  auto normals = require<float>(normals_obj, "normals", {-1, -1, 3}, "(H, W, 3)");
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  same_size(normals, "normals", size, "leaf_labels", "(H, W, 3)");
+  same_size(xyz, "xyz", size, "leaf_labels", "(H, W, 3)");
+  if (reach < 1) throw py::value_error("reach must be >= 1, got " + std::to_string(reach));
+  non_negative(continuous_step, "continuous_step");
+  finite(flat_cos, "flat_cos");
+  scenecut::ContourPairs pairs;
+  std::ptrdiff_t bad;
+  {
+    py::gil_scoped_release release;
+    bad = scenecut::contour_pairs(leaf.data(), group.data(), group.shape(0), normals.data(), xyz.data(), size.height,
+                                  size.width, reach, static_cast<float>(continuous_step), flat_cos, pairs);
+  }
+  if (bad >= 0)
+    throw py::value_error("leaf_labels must be in [0, L=" + std::to_string(group.shape(0)) + "), got " +
+                          std::to_string(leaf.data()[bad]) + " at pixel (" + std::to_string(bad / size.width) + ", " +
+                          std::to_string(bad % size.width) + ")");
+  py::dict result;
+  result["sides"] = pair_rows(pairs.side_a, pairs.side_b);
+  result["leaves"] = pair_rows(pairs.leaf_a, pairs.leaf_b);
+  result["meets"] = flags(pairs.meets);
+  result["measured"] = flags(pairs.measured);
+  result["convex"] = flags(pairs.convex);
+  result["oriented"] = flags(pairs.oriented);
+  return result;
+}
+
 py::dict segment_table(const py::object& labels_obj, std::int64_t n_segments, const py::object& xyz_obj,
                        const py::object& valid_obj, const py::object& color_obj, const py::object& planes_obj) {
   auto labels = require<std::int32_t>(labels_obj, "labels", {-1, -1}, "(H, W)");
@@ -632,6 +692,17 @@ PYBIND11_MODULE(_native, m) {
         "In place: zero the int32 (H, W) labels (1 + index into the float32 (P, 4) planes n.x + d = 0; 0 none) of\n"
         "the pixels whose float32 point is farther than max_distance (compared in float32) from their plane, or\n"
         "has no point (NaN); numpy's float32 arithmetic (products summed in order, then d).");
+  m.def("reliable_depth", &reliable_depth, py::arg("depth"), py::arg("max_step"),
+        "bool (H, W): the pixels of a float32 (H, W) depth image with a finite depth that no 4-neighbour's finite\n"
+        "depth differs from by more than max_step (applied in float32) times the smaller of the two.");
+  m.def("contour_pairs", &contour_pairs, py::arg("leaf_labels"), py::arg("group_of_leaf"), py::arg("normals"),
+        py::arg("xyz"), py::arg("reach"), py::arg("continuous_step"), py::arg("flat_cos"),
+        "The 4-neighbour pixel pairs of an int32 (H, W) leaf labelling whose leaves lie in different groups\n"
+        "(int64 (L,) group_of_leaf): row pairs, then column pairs, each in raster order. Returns sides int64 (2, M)\n"
+        "(their groups), leaves int32 (2, M), and bool (M,): meets (|z1 - z2| <= continuous_step * min(z1, z2)),\n"
+        "measured (both depths finite), convex ((n1 - n2).(x1 - x2) > 0 or n1.n2 >= flat_cos, the float32 normals\n"
+        "(H, W, 3) and points (H, W, 3) reach pixels to either side, clamped to the image) and oriented (that product\n"
+        "finite). float32 arithmetic as numpy's, products summed in order.");
   m.def("segment_table", &segment_table, py::arg("labels"), py::arg("n_segments"), py::arg("xyz"), py::arg("valid"),
         py::arg("color"), py::arg("planes"),
         "Per-segment table of an int32 (H, W) labelling with labels in [0, n_segments], segments 1 .. n, in one pass:\n"

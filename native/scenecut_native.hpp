@@ -288,4 +288,25 @@ struct FramePoints {
 FramePoints frame_points(const float* xyz, const std::int32_t* labels, int height, int width, int stride,
                          float depth_max, const double pose[12]);
 
+// ---- 8. depth tests (depth.cpp) ----------------------------------------------------------------
+// H×W flags (0/1) of the pixels with a finite depth that no 4-neighbour's finite depth differs from by more than
+// max_step times the smaller of the two depths, in float32 (sensor.reliable_depth).
+void reliable_depth(const float* depth, int height, int width, float max_step, std::uint8_t* out);
+
+// ---- 9. contours between groups of leaves (contours.cpp) ----------------------------------------
+// Every 4-neighbour pixel pair whose leaves (int32 H×W, in [0, n_leaves)) lie in different groups
+// (group_of_leaf), row pairs then column pairs, each in raster order: its groups and leaves; whether
+// the depths meet (|z₁ − z₂| <= continuous_step · min(z₁, z₂)) and both exist; and, from the normals
+// and points `reach` pixels to either side (clamped to the image), whether they meet convexly
+// ((n₁ − n₂)·(x₁ − x₂) > 0, or n₁·n₂ >= flat_cos) and whether that product is finite. float32 as numpy.
+struct ContourPairs {
+  std::vector<std::int64_t> side_a, side_b;
+  std::vector<std::int32_t> leaf_a, leaf_b;
+  std::vector<std::uint8_t> meets, measured, convex, oriented;
+};
+// Returns -1, or the flat index of the first pixel whose leaf is outside [0, n_leaves) (nothing written).
+std::ptrdiff_t contour_pairs(const std::int32_t* leaf, const std::int64_t* group_of_leaf, std::int64_t n_leaves,
+                             const float* normals, const float* xyz, int height, int width, int reach,
+                             float continuous_step, double flat_cos, ContourPairs& out);
+
 } // namespace scenecut

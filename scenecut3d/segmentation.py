@@ -609,40 +609,17 @@ def _group_contours(frame: Frame, normals: np.ndarray, hierarchy: Hierarchy, gro
     Convexity is LCCP's criterion (Stein et al. 2014, Eq. 3 and its concavity tolerance): points
     x₁, x₂ with normals n₁, n₂ toward the camera meet convexly when ``(n₁ − n₂)·(x₁ − x₂) > 0`` or
     the normals are within ``_CONCAVITY_TOLERANCE`` degrees, taken ``_CONVEX_REACH`` px (at
-    640 × 480) to either side of the contour, beyond the normals smoothed across it.
+    640 × 480) to either side of the contour, beyond the normals smoothed across it. One native pass
+    over the image (``_native.contour_pairs``, float32 as numpy computes it).
     """
     leaf = hierarchy.leaf_labels
-    group = group_of_leaf[leaf]
-    h, w = group.shape
-    # Pixels as flat indices v * W + u, gathered with np.take (faster than masks and 2-D fancy indexing).
-    flat_leaf, flat_group = leaf.ravel(), group.ravel()
-    normals, xyz = normals.reshape(-1, 3), frame.xyz.reshape(-1, 3)
+    h, w = leaf.shape
     reach = max(1, round(_CONVEX_REACH * np.sqrt(h * w / (640 * 480))))
-    parts = []
-    for axis in (0, 1):
-        if axis == 0:  # a pair (r, c) | (r, c + 1)
-            position = np.flatnonzero(group[:, :-1] != group[:, 1:])
-            rows, cols = np.divmod(position, w - 1)
-            pixel = position + rows
-            neighbour = pixel + 1
-            first, second = rows * w + np.maximum(cols - reach + 1, 0), rows * w + np.minimum(cols + reach, w - 1)
-        else:  # (r, c) above (r + 1, c)
-            pixel = np.flatnonzero(group[:-1] != group[1:])
-            rows, cols = np.divmod(pixel, w)
-            neighbour = pixel + w
-            first, second = np.maximum(rows - reach + 1, 0) * w + cols, np.minimum(rows + reach, h - 1) * w + cols
-        za, zb = xyz[pixel, 2], xyz[neighbour, 2]  # frame.depth
-        normals_first, normals_second = np.take(normals, first, axis=0), np.take(normals, second, axis=0)
-        with np.errstate(invalid="ignore"):  # NaN (no depth, no normal) never meets, is never convex
-            meets = np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb)
-            convexity = np.einsum("ij,ij->i", normals_first - normals_second,
-                                  np.take(xyz, first, axis=0) - np.take(xyz, second, axis=0))
-            flat = np.einsum("ij,ij->i", normals_first, normals_second) >= np.cos(np.deg2rad(_CONCAVITY_TOLERANCE))
-        parts.append((np.stack([np.take(flat_group, pixel), np.take(flat_group, neighbour)]),
-                      np.stack([np.take(flat_leaf, pixel), np.take(flat_leaf, neighbour)]),
-                      meets, np.isfinite(za) & np.isfinite(zb), (convexity > 0) | flat, np.isfinite(convexity)))
-    sides, leaves = (np.concatenate([p[k] for p in parts], axis=1) for k in (0, 1))
-    meets, measured, convex, oriented = (np.concatenate([p[k] for p in parts]) for k in (2, 3, 4, 5))
+    pairs = _native.contour_pairs(leaf, np.ascontiguousarray(group_of_leaf, dtype=np.int64),
+                                  np.ascontiguousarray(normals, dtype=np.float32), frame.xyz, reach, _CONTINUOUS_STEP,
+                                  float(np.cos(np.deg2rad(_CONCAVITY_TOLERANCE))))
+    sides, leaves = pairs["sides"], pairs["leaves"]
+    meets, measured, convex, oriented = pairs["meets"], pairs["measured"], pairs["convex"], pairs["oriented"]
     level = hierarchy.altitudes[hierarchy.tree.lowest_common_ancestor(leaves[0], leaves[1])] if sides.shape[1] else np.zeros(0)
     return _Contours(sides, level, meets, measured, convex, oriented)
 

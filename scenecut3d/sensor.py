@@ -45,19 +45,20 @@ def axial_noise(z):
 
 def reliable_depth(depth: np.ndarray, max_step: float = MIXED_PIXEL_STEP) -> np.ndarray:
     """(H, W) bool: pixels with a depth that no 4-neighbour's depth differs from by more than
-    ``max_step`` × its own depth.
+    ``max_step`` × the smaller of the two depths (float32, as numpy computes it).
 
     A depth sensor's pixels along a depth edge mix foreground and background ("flying pixels") and its
-    shadows leave holes: neither is a surface point one can trust to size or fit a region.
+    shadows leave holes: neither is a surface point one can trust to size or fit a region. A hole
+    beside a pixel is no step. One native pass (``scenecut3d._native``), without the GIL.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from scenecut3d.sensor import reliable_depth
+    >>> depth = np.array([[1.0, 1.01, 2.0, np.nan]], dtype=np.float32)
+    >>> reliable_depth(depth).tolist()
+    [[True, False, False, False]]
     """
-    z = np.asarray(depth, dtype=np.float32)
-    reliable = np.isfinite(z)
-    z = np.where(reliable, z, np.nan)
-    limit = max_step * z
-    for first, second in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):  # rows, then columns
-        with np.errstate(invalid="ignore"):
-            smooth = np.abs(z[second] - z[first]) <= np.minimum(limit[first], limit[second])
-        smooth |= np.isnan(z[first]) | np.isnan(z[second])  # a hole beside a pixel is no step
-        reliable[first] &= smooth
-        reliable[second] &= smooth
-    return reliable
+    from . import _native
+
+    return _native.reliable_depth(np.ascontiguousarray(depth, dtype=np.float32), max_step)

@@ -57,6 +57,47 @@ def test_reliable_depth_drops_holes_and_both_sides_of_a_depth_edge():
     assert reliable_depth(np.full((1, 1), 1.0, dtype=np.float32)).all()
 
 
+def _reliable_depth_in_numpy(depth, max_step):
+    """The definition, in numpy's float32: a pair of 4-neighbours with a depth each steps when
+    |z₁ − z₂| > min(s·z₁, s·z₂); a step marks both pixels."""
+    z = np.asarray(depth, dtype=np.float32)
+    reliable = np.isfinite(z)
+    z = np.where(reliable, z, np.nan)
+    limit = max_step * z
+    for first, second in ((np.s_[:-1], np.s_[1:]), (np.s_[:, :-1], np.s_[:, 1:])):
+        with np.errstate(invalid="ignore"):
+            step = np.abs(z[second] - z[first]) > np.minimum(limit[first], limit[second])
+        reliable[first] &= ~step
+        reliable[second] &= ~step
+    return reliable
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 9), (9, 1), (2, 2), (17, 23), (0, 4)])
+def test_reliable_depth_is_the_float32_step_test(shape):
+    rng = np.random.default_rng(sum(shape))
+    for _ in range(20):
+        depth = rng.uniform(0.3, 5.0, shape).astype(np.float32)
+        for share, value in ((0.15, np.nan), (0.05, np.inf), (0.05, -np.inf), (0.05, 0.0)):
+            depth[rng.random(shape) < share] = value
+        flat = depth.ravel()
+        if flat.size > 1:  # neighbours exactly at the step and one float32 beyond it
+            at = rng.integers(0, flat.size - 1, 4)
+            flat[at + 1] = flat[at] * np.float32(1 + MIXED_PIXEL_STEP)
+            beyond = rng.integers(0, flat.size - 1, 4)
+            flat[beyond + 1] = np.nextafter(flat[beyond] * np.float32(1 + MIXED_PIXEL_STEP), np.float32(np.inf))
+        for max_step in (MIXED_PIXEL_STEP, 0.0, 0.3):
+            for given in (depth, depth.astype(np.float64), np.asfortranarray(depth)):
+                np.testing.assert_array_equal(reliable_depth(given, max_step), _reliable_depth_in_numpy(given, max_step))
+
+
+def test_reliable_depth_refuses_what_is_no_depth_image():
+    with pytest.raises(ValueError, match=r"depth must have shape \(H, W\)"):
+        reliable_depth(np.ones(5, np.float32))
+    for max_step in (-0.1, float("nan")):
+        with pytest.raises(ValueError, match="max_step"):
+            reliable_depth(np.ones((2, 2), np.float32), max_step)
+
+
 def _frame_with_regions(depth, labels):
     h, w = depth.shape
     intrinsics = Intrinsics(w, h, 525.0 * w / 640, 525.0 * w / 640, (w - 1) / 2, (h - 1) / 2)
@@ -331,6 +372,63 @@ def test_the_faces_of_a_box_are_one_object_and_two_boxes_pressed_together_are_tw
 def test_a_strong_contour_or_a_depth_step_keeps_convex_parts_apart():
     np.testing.assert_array_equal(_parts_case("ridge", line_strength=0.8), [0, 1])
     np.testing.assert_array_equal(_parts_case("ridge", step=0.05), [0, 1])
+
+
+def _contours_in_numpy(frame, normals, leaf, group_of_leaf, reach):
+    """The contour pixel pairs by their definition, in numpy: row pairs then column pairs, raster order;
+    (groups, leaves, meets, measured, convex, oriented)."""
+    from scenecut3d.segmentation import _CONCAVITY_TOLERANCE, _CONTINUOUS_STEP
+
+    group = group_of_leaf[leaf]
+    h, w = group.shape
+    rows, cols = np.nonzero(group[:, :-1] != group[:, 1:])
+    down_rows, down_cols = np.nonzero(group[:-1] != group[1:])
+    pixel = np.concatenate([rows * w + cols, down_rows * w + down_cols])
+    neighbour = pixel + np.concatenate([np.ones_like(rows), np.full_like(down_rows, w)])
+    first = np.concatenate([rows * w + np.maximum(cols - reach + 1, 0), np.maximum(down_rows - reach + 1, 0) * w + down_cols])
+    second = np.concatenate([rows * w + np.minimum(cols + reach, w - 1), np.minimum(down_rows + reach, h - 1) * w + down_cols])
+    xyz, normals = frame.xyz.reshape(-1, 3), normals.reshape(-1, 3)
+    za, zb = xyz[pixel, 2], xyz[neighbour, 2]
+    with np.errstate(invalid="ignore"):
+        meets = np.abs(za - zb) <= _CONTINUOUS_STEP * np.minimum(za, zb)
+        convexity = np.einsum("ij,ij->i", normals[first] - normals[second], xyz[first] - xyz[second])
+        flat = np.einsum("ij,ij->i", normals[first], normals[second]) >= np.cos(np.deg2rad(_CONCAVITY_TOLERANCE))
+    return (np.stack([group.ravel()[pixel], group.ravel()[neighbour]]), np.stack([leaf.ravel()[pixel], leaf.ravel()[neighbour]]),
+            meets, np.isfinite(za) & np.isfinite(zb), (convexity > 0) | flat, np.isfinite(convexity))
+
+
+def test_the_contours_between_groups_are_those_of_their_definition(scenes):
+    from scenecut3d import segmentation
+
+    for scene in scenes:
+        seg = SceneCut()(scene.frame())
+        leaf = seg.hierarchy.leaf_labels
+        for group_of_leaf in (np.arange(seg.hierarchy.tree.num_leaves()) % 5,  # every leaf in one of five groups
+                              np.asarray(seg.labels.ravel()[np.unique(leaf.ravel(), return_index=True)[1]], np.int64)):
+            contours = segmentation._group_contours(seg.frame, seg.normals, seg.hierarchy, group_of_leaf)
+            expected = _contours_in_numpy(seg.frame, seg.normals, leaf, group_of_leaf, reach=4)
+            assert contours.sides.shape[1] > 1000 and contours.convex.any() and not contours.convex.all()
+            sides, leaves, *flags = expected
+            for name, want in zip(("sides", "meets", "measured", "convex", "oriented"), [sides] + flags):
+                got = getattr(contours, name)
+                assert got.dtype == want.dtype, name
+                np.testing.assert_array_equal(got, want, err_msg=name)
+            tree = seg.hierarchy.tree
+            np.testing.assert_array_equal(contours.level, seg.hierarchy.altitudes[tree.lowest_common_ancestor(*leaves)])
+
+
+def test_contour_pairs_refuses_leaves_outside_the_groups():
+    from scenecut3d import _native
+
+    leaf = np.zeros((3, 4), np.int32)
+    leaf[2, 1] = 5
+    xyz = np.ones((3, 4, 3), np.float32)
+    with pytest.raises(ValueError, match=r"leaf_labels must be in \[0, L=2\), got 5 at pixel \(2, 1\)"):
+        _native.contour_pairs(leaf, np.arange(2), xyz, xyz, 4, 0.01, 0.98)
+    with pytest.raises(ValueError, match=r"normals must have shape \(H, W, 3\) with \(H, W\) = \(3, 4\)"):
+        _native.contour_pairs(np.zeros((3, 4), np.int32), np.arange(2), xyz[:2], xyz, 4, 0.01, 0.98)
+    with pytest.raises(ValueError, match="reach must be >= 1"):
+        _native.contour_pairs(np.zeros((3, 4), np.int32), np.arange(2), xyz, xyz, 0, 0.01, 0.98)
 
 
 def test_a_union_is_named_by_its_part_with_the_most_points():

@@ -112,6 +112,13 @@ def kept_plane_inliers(xyz, labels):
     return (kept,)
 
 
+def contour_pairs_of(xyz, labels, normals):
+    """The contours of ``labels`` (−1 as 0) grouped seven regions at a time, in the pipeline's settings."""
+    groups = np.arange(N_REGIONS, dtype=np.int64) // 7
+    pairs = _native.contour_pairs(np.maximum(labels, 0), groups, normals, xyz, 4, 0.01, 0.98)
+    return tuple(pairs[k] for k in ("meets", "convex", "sides", "leaves", "measured", "oriented"))
+
+
 #: A camera-to-world pose: a turn about y and a step.
 POSE = np.array([[np.cos(0.3), 0.0, np.sin(0.3), 0.5], [0.0, 1.0, 0.0, -0.2], [-np.sin(0.3), 0.0, np.cos(0.3), 1.0],
                  [0.0, 0.0, 0.0, 1.0]])
@@ -141,6 +148,8 @@ CALLS = {
         np.linspace(-0.02, 0.02, 3, dtype=np.float32), 10.0, 1 << 26),
     "segment_table": lambda xyz, rgb, labels, normals: segment_table_of(xyz, rgb, labels),
     "keep_plane_inliers": lambda xyz, rgb, labels, normals: kept_plane_inliers(xyz, labels),
+    "reliable_depth": lambda xyz, rgb, labels, normals: _native.reliable_depth(np.ascontiguousarray(xyz[..., 2]), 0.05),
+    "contour_pairs": lambda xyz, rgb, labels, normals: contour_pairs_of(xyz, labels, normals),
     "mean_pb_hierarchy_of_maps": lambda xyz, rgb, labels, normals: _native.mean_pb_hierarchy_of_maps(
         (rgb[..., 0] / 255.0).astype(np.float32), (rgb[..., 1] * (np.pi / 255)).astype(np.float32)),
 }
@@ -254,8 +263,10 @@ def test_gil_is_released_by_every_function(name, inputs, ticks_during):
     elif name == "frame_points":  # about a millisecond per frame: 16× the pixels
         xyz, labels = (np.ascontiguousarray(np.tile(a, (4, 4) + (1,) * (a.ndim - 2))) for a in (xyz, labels))
         call = lambda: _native.frame_points(xyz, labels, 1, 2.5, POSE)  # noqa: E731
-    elif name in ("keep_plane_inliers", "segment_table"):  # a fraction of a millisecond per frame: 64× the pixels
-        xyz, rgb, labels = (np.ascontiguousarray(np.tile(a, (8, 8) + (1,) * (a.ndim - 2))) for a in (xyz, rgb, labels))
+    elif name in ("keep_plane_inliers", "segment_table", "reliable_depth", "contour_pairs"):
+        # a fraction of a millisecond per frame: 64× the pixels
+        xyz, rgb, labels, normals = (np.ascontiguousarray(np.tile(a, (8, 8) + (1,) * (a.ndim - 2)))
+                                     for a in (xyz, rgb, labels, normals))
         call = lambda: CALLS[name](xyz, rgb, labels, normals)  # noqa: E731
     else:
         call = lambda: CALLS[name](xyz, rgb, labels, normals)  # noqa: E731

@@ -106,4 +106,5 @@ def test_training_script_smoke_run(tmp_path):
     # another seed: other initial weights, on the same frames (kept in --data), and the model says which
     other_note, other = smoke_run(tmp_path / "seed1.onnx", "--seed", "1")
     assert "(seed 0," in note and "(seed 1," in other_note
+    assert f"numpy {np.__version__}" in note and f"torch {pytest.importorskip('torch').__version__}" in note
     assert any(not np.array_equal(a, b) for a, b in zip(weights, other))

@@ -14,7 +14,7 @@ Generate → train → export, from a fixed seed, on the CPU:
    ``scenecut3d`` metadata the detector reads (inputs, per-channel mean/std, stride).
 
     pip install -e '.[train]'
-    python tools/train_boundary_model.py                       # the committed model (about 40 min on 2 cores)
+    python tools/train_boundary_model.py                       # the committed recipe (about 30 min on 2 cores)
     python tools/train_boundary_model.py --smoke --out /tmp/m.onnx   # about 10 s
     python tools/train_boundary_model.py --seed 1 --out /tmp/m1.onnx # another seed on the same frames
 """
@@ -270,6 +270,26 @@ def train(train_paths, val_paths, *, steps: int, batch: int, crop: tuple[int, in
 # Export
 
 
+#: The libraries the frames and the training depend on (textures decoded and resized by OpenCV from
+#: scikit-image's images, depth filtered by SciPy, the network by PyTorch): another release of any of them
+#: gives other frames or weights, so the model's note names the ones it was made with.
+LIBRARIES = ("numpy", "opencv-python-headless", "opencv-python", "scikit-image", "scipy", "torch", "onnx")
+
+
+def environment() -> str:
+    """``name version`` of each of :data:`LIBRARIES` that is installed, with Python's and the machine's."""
+    import platform
+    from importlib import metadata
+
+    found = []
+    for name in LIBRARIES:
+        try:
+            found.append(f"{name} {metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            continue
+    return ", ".join([f"Python {platform.python_version()}", *found, platform.machine()])
+
+
 def export(net, mean, std, out: Path, note: str) -> None:
     """Write the network (sigmoid output) as ONNX with the detector's metadata."""
     import onnx
@@ -311,9 +331,10 @@ def main(argv=None):
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--eval-every", type=int, default=250)
     parser.add_argument("--seed", type=int, default=SEED,
-                        help="the initial weights' and the crops' seed [%(default)s: the shipped model's]; the frames "
-                             "are the same for every seed. Compare training recipes over several seeds: the seed "
-                             "alone moves the real frames' Overlap F by about 0.03 (benchmarks/README)")
+                        help="the initial weights' and the crops' seed [%(default)s]; the frames are the same for "
+                             "every seed. Compare training recipes over several seeds: the seed alone moves the real "
+                             "frames' Overlap F by about 0.03, and so do other releases of the libraries the model's "
+                             "note names (benchmarks/README)")
     parser.add_argument("--smoke", action="store_true", help="a tiny configuration that runs in seconds")
     args = parser.parse_args(argv)
     width, crop, lr = (16, 32, 48, 64), (160, 224), 3e-3
@@ -334,7 +355,8 @@ def main(argv=None):
     params = sum(p.numel() for p in net.parameters())
     print(f"trained in {time.time() - t1:.0f} s; {params} parameters; best validation ODS F {best['val_f']:.4f} at step {best['step']}")
     note = (f"scenecut3d boundary model: tools/train_boundary_model.py (seed {args.seed}, {args.train_frames} frames, "
-            f"{args.steps} steps of {args.batch}), validation ODS F {best['val_f']:.4f} at step {best['step']}")
+            f"{args.steps} steps of {args.batch}), validation ODS F {best['val_f']:.4f} at step {best['step']}; "
+            f"made with {environment()}")
     export(net, mean, std, args.out, note)
     print(f"wrote {args.out} ({args.out.stat().st_size / 1024:.0f} KiB)")
 
