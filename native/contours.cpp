@@ -10,7 +10,7 @@ std::ptrdiff_t contour_pairs(const std::int32_t* leaf, const std::int64_t* group
                              const float* normals, const float* xyz, int height, int width, int reach,
                              float continuous_step, double flat_cos, ContourPairs& out) {
   const std::size_t w = static_cast<std::size_t>(width), h = static_cast<std::size_t>(height), pixels = h * w;
-  // Each leaf read once and checked, and its group kept: a buffer changed meanwhile cannot index out of range.
+  // Each leaf checked as its group is read, and the groups kept: a buffer changed meanwhile cannot index out of range.
   std::vector<std::int64_t> group(pixels);
   for (std::size_t i = 0; i < pixels; ++i) {
     const std::int32_t l = leaf[i];

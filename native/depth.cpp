@@ -7,7 +7,7 @@
 namespace scenecut {
 
 namespace {
-// 1 where the depths a[i], b[i] (both finite) step: |b − a| > min(s·a, s·b), each product rounded to float32.
+// 1 where the depths a and b, both finite, step: |b − a| > min(s·a, s·b), each product rounded to float32.
 inline std::uint8_t step(float a, float b, std::uint8_t finite_a, std::uint8_t finite_b, float s) {
   const float la = s * a, lb = s * b;
   return finite_a & finite_b & static_cast<std::uint8_t>(std::fabs(b - a) > (la < lb ? la : lb));
