@@ -115,33 +115,57 @@ void segment_table(const SegmentPixels& pixels, const float* xyz, const std::uin
   }
   std::vector<std::int64_t> points(n + 1, 0);  // valid points of each label
   for (std::size_t v = 0; v < height; ++v) {
-    for (std::size_t u = 0; u < width; ++u) {
-      const std::size_t i = v * width + u;
-      const std::size_t label = static_cast<std::size_t>(pixels.label[i]);
-      ++out.pixel_count[label];
-      for (int c = 0; c < 3; ++c) out.color_sum[3 * label + c] += color[3 * i + c];
+    const std::int32_t* row = pixels.label.data() + v * width;
+    for (std::size_t u = 0, end; u < width; u = end) {
+      // A run of one label along the row, its sums carried in locals (written to the outputs, which
+      // may alias the points as far as the compiler knows, every pixel took 1.5 times as long): from
+      // the segment's running sums and pixel by pixel in raster order, so the same float64 sums.
+      const std::size_t label = static_cast<std::size_t>(row[u]);
+      for (end = u + 1; end < width && static_cast<std::size_t>(row[end]) == label; ++end) {
+      }
+      const std::size_t first = v * width + u, last = v * width + end;
+      out.pixel_count[label] += static_cast<std::int64_t>(end - u);
+      std::int64_t* color_sum = out.color_sum + 3 * label;
+      for (std::size_t i = first; i < last; ++i)
+        for (int c = 0; c < 3; ++c) color_sum[c] += color[3 * i + c];
       if (label == 0) continue;
-      std::int64_t* box = out.box + 4 * (label - 1);
+      const std::size_t s = label - 1;
+      std::int64_t* box = out.box + 4 * s;
       box[0] = std::min<std::int64_t>(box[0], static_cast<std::int64_t>(u));
       box[1] = std::min<std::int64_t>(box[1], static_cast<std::int64_t>(v));
-      box[2] = std::max<std::int64_t>(box[2], static_cast<std::int64_t>(u) + 1);
+      box[2] = std::max<std::int64_t>(box[2], static_cast<std::int64_t>(end));
       box[3] = std::max<std::int64_t>(box[3], static_cast<std::int64_t>(v) + 1);
-      if (!pixels.point[i]) continue;
-      ++points[label];
-      const float* p = xyz + 3 * i;
-      const std::size_t s = label - 1;
-      for (int a = 0; a < 3; ++a) {
-        out.sum_x[3 * s + a] += static_cast<double>(p[a]);
-        out.low[3 * s + a] = std::min(out.low[3 * s + a], p[a]);
-        out.high[3 * s + a] = std::max(out.high[3 * s + a], p[a]);
-      }
-      const double x = p[0], y = p[1], z = p[2];
-      out.sum_z3[s] += z * z * z;
+      double sum[3] = {out.sum_x[3 * s], out.sum_x[3 * s + 1], out.sum_x[3 * s + 2]};
+      float low[3] = {out.low[3 * s], out.low[3 * s + 1], out.low[3 * s + 2]};
+      float high[3] = {out.high[3 * s], out.high[3 * s + 1], out.high[3 * s + 2]};
+      double z3 = out.sum_z3[s], plane_sq = out.plane_sq[s];
       const double* plane = planes + 4 * s;
-      if (std::isfinite(plane[0])) {
-        const double r = x * plane[0] + y * plane[1] + z * plane[2] + plane[3];
-        out.plane_sq[s] += r * r;
+      const bool has_plane = std::isfinite(plane[0]);
+      std::int64_t run_points = 0;
+      for (std::size_t i = first; i < last; ++i) {
+        if (!pixels.point[i]) continue;
+        ++run_points;
+        const float* p = xyz + 3 * i;
+        for (int a = 0; a < 3; ++a) {
+          sum[a] += static_cast<double>(p[a]);
+          low[a] = std::min(low[a], p[a]);
+          high[a] = std::max(high[a], p[a]);
+        }
+        const double x = p[0], y = p[1], z = p[2];
+        z3 += z * z * z;
+        if (has_plane) {
+          const double r = x * plane[0] + y * plane[1] + z * plane[2] + plane[3];
+          plane_sq += r * r;
+        }
       }
+      points[label] += run_points;
+      for (int a = 0; a < 3; ++a) {
+        out.sum_x[3 * s + a] = sum[a];
+        out.low[3 * s + a] = low[a];
+        out.high[3 * s + a] = high[a];
+      }
+      out.sum_z3[s] = z3;
+      out.plane_sq[s] = plane_sq;
     }
   }
   // Counting sort of the valid points by label, raster order kept within each label.

@@ -4,7 +4,6 @@
 // edges, so the same result.
 #include "owt.hpp"
 
-#include <array>
 #include <cmath>
 #include <cstdint>
 #include <future>
@@ -217,6 +216,17 @@ const FlatGraph& grid_graph(const hg::embedding_grid_2d& embedding, int height, 
   return cached_grid.graph;
 }
 
+// hg::weight_graph(graph, vertex_weights, f) for the weighting functions used here, in one loop over the
+// edges: higra's calls a std::function per edge (a seventh of the call). weight(s, t) is higra's
+// formula for f, so the float64 weights are the same.
+template <typename Weight>
+hg::array_1d<double> weight_edges(const FlatGraph& graph, Weight weight) {
+  auto result = hg::array_1d<double>::from_shape({graph.num_edges()});
+  const auto [first, last] = graph.edges();
+  for (auto e = first; e != last; ++e) result(e->index) = weight(e->source, e->target);
+  return result;
+}
+
 // The oriented watershed transform's edge weights (Arbeláez et al., TPAMI 2011, Sec. 4.1): the watershed
 // contours, fitted by straight segments (higra's fit_contour_2d and subdivide), and each contour edge
 // weighted by w(e) |cos(θ(e) − π/2 − θ(segment))|, θ(e) the boundary orientation, the largest over the
@@ -226,7 +236,10 @@ auto oriented_weights(const FlatGraph& graph, const hg::embedding_grid_2d& embed
                       const Orientations& orientations, const Labels& watershed_labels) {
   using value_t = typename Weights::value_type;
   constexpr double pi = xt::numeric_constants<double>::PI, half_pi = xt::numeric_constants<double>::PI_2;
-  auto contours = hg::fit_contour_2d(graph, embedding, hg::weight_graph(graph, watershed_labels, hg::weight_functions::L0));
+  // hg::weight_functions::L0 of the labels: 0 inside a region, 1 across.
+  auto contours = hg::fit_contour_2d(graph, embedding, weight_edges(graph, [&](hg::index_t s, hg::index_t t) {
+    return watershed_labels(s) == watershed_labels(t) ? 0.0 : 1.0;
+  }));
   contours.subdivide();
   hg::array_1d<value_t> oriented = xt::zeros<value_t>({graph.num_edges()});
   for (auto& polyline : contours) {
@@ -270,12 +283,13 @@ MeanPbHierarchy mean_pb(const FlatGraph& graph, const hg::embedding_grid_2d& emb
 MeanPbHierarchy mean_pb_hierarchy_of_maps(int height, int width, const float* strength, const float* orientation) {
   const auto embedding = grid(height, width);
   const auto& graph = grid_graph(embedding, height, width);
-  const std::size_t n_pixels = static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
-  const std::array<std::size_t, 1> shape = {n_pixels};
   // higra.weight_graph(graph, map, mean / source) as higra's Python binding computes them (float64).
-  const auto weights = hg::weight_graph(graph, xt::adapt(strength, n_pixels, xt::no_ownership(), shape), hg::weight_functions::mean);
-  const auto orientations =
-      hg::weight_graph(graph, xt::adapt(orientation, n_pixels, xt::no_ownership(), shape), hg::weight_functions::source);
+  const auto weights = weight_edges(graph, [strength](hg::index_t s, hg::index_t t) {
+    return (static_cast<double>(strength[s]) + static_cast<double>(strength[t])) / 2.0;
+  });
+  const auto orientations = weight_edges(graph, [orientation](hg::index_t s, hg::index_t) {
+    return static_cast<double>(orientation[s]);
+  });
   return mean_pb(graph, embedding, weights, orientations);
 }
 

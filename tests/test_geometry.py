@@ -270,6 +270,48 @@ def test_region_moments_wide_labels_and_edge_cases(moment_inputs):
         g.region_moments(xyz, normals, colors, wide, n_regions)
 
 
+def raster_order_sums(xyz, normals, colors, labels, n_regions):
+    """Every sum of :func:`region_moments` as a pixel-by-pixel pass forms it: float64 terms added to
+    their region's sum in raster order (``np.add.at`` and ``np.bincount`` add in index order)."""
+    lab = labels.ravel()
+    x = xyz.reshape(-1, 3).astype(np.float64)
+    point = (lab >= 0) & np.isfinite(x).all(axis=1)
+    nrm = normals.reshape(-1, 3).astype(np.float64)
+    with_normal = point & np.isfinite(nrm).all(axis=1)
+    c = colors.reshape(-1, 3).astype(np.float64)
+    v, u = (a.astype(np.float64) for a in np.divmod(np.arange(lab.size), labels.shape[1]))
+
+    def add(terms, mask):
+        out = np.zeros((n_regions,) + terms.shape[1:])
+        np.add.at(out, lab[mask], terms[mask])
+        return out
+
+    def outer(a):
+        return a[:, :, None] * a[:, None, :]
+
+    return {"count": np.bincount(lab[point], minlength=n_regions), "count_n": np.bincount(lab[with_normal], minlength=n_regions),
+            "sum_x": add(x, point), "sum_xx": add(outer(x), point), "sum_n": add(nrm, with_normal), "sum_nn": add(outer(nrm), with_normal),
+            "sum_c": add(c, point), "sum_cc": add(c * c, point), "sum_z3": add(x[:, 2] * x[:, 2] * x[:, 2], point),
+            "sum_image": add(np.stack([u, v, u * u, u * v, v * v], axis=1), point)}
+
+
+@pytest.mark.parametrize("run", [1, 7, 640])
+def test_region_moments_are_the_raster_order_sums_bit_for_bit(moment_inputs, run):
+    # Its float64 sums are those of adding pixel after pixel to the region's sums in raster order
+    # (labels in runs of 1 and 7 pixels and whole rows; a pass summing in another order fails here).
+    xyz, normals, colors, _, n_regions = moment_inputs
+    rng = np.random.default_rng(run)
+    labels = np.repeat(rng.integers(-1, 9, size=(H, -(-W // run))), run, axis=1)[:, :W].astype(np.int32)
+    labels[rng.random((H, W)) < 0.01] = 3  # runs broken by single pixels
+    normals = normals.copy()
+    normals[rng.random((H, W)) < 0.05] = np.nan
+    m = _native.region_moments(xyz, normals, colors, labels, n_regions)
+    ref = raster_order_sums(xyz, normals, colors, labels, n_regions)
+    for key, value in ref.items():
+        np.testing.assert_array_equal(m[key].reshape(value.shape), value, err_msg=key)
+    assert (m["count"][:9] > 0).all() and (m["count_n"] < m["count"])[:9].all()
+
+
 def test_take_and_sum_groups(moment_inputs):
     xyz, normals, colors, labels, n_regions = moment_inputs
     m = g.region_moments(xyz, normals, colors, labels, n_regions)

@@ -95,6 +95,22 @@ def test_same_hierarchy_on_degenerate_grids():
     assert assert_same_as_higra(flat, flat).num_leaves() == 1  # no contour: one region
 
 
+def test_edge_weights_are_higras_on_unquantised_maps():
+    # The native core forms higra's mean and source edge weights itself: on float32 maps of any
+    # magnitude (ties, huge and tiny values, orientations beyond ±π) they must give higra's hierarchy.
+    rng = np.random.default_rng(1)
+    shape = (37, 53)
+    strength = (rng.random(shape) * 10.0 ** rng.integers(-30, 30, shape)).astype(np.float32)
+    strength[rng.random(shape) < 0.2] = 0.5
+    orientation = rng.normal(scale=10, size=shape).astype(np.float32)
+    graph = hg.get_4_adjacency_graph(shape)
+    reference = hg.mean_pb_hierarchy(graph, hg.weight_graph(graph, strength, hg.WeightFunction.mean), shape,
+                                     hg.weight_graph(graph, orientation, hg.WeightFunction.source))
+    ours = mean_pb_hierarchy_of_maps(graph, strength, orientation)
+    assert_same_trees(graph, reference, ours)
+    assert ours[0].num_leaves() > 20
+
+
 def test_releases_the_gil(boundaries, ticks_during):
     boundary = boundaries[0]
     assert ticks_during(lambda: _native.mean_pb_hierarchy_of_maps(boundary.strength, boundary.orientation), repeats=3) > 0

@@ -306,6 +306,60 @@ def test_segment_table_refuses_labels_out_of_range():
         _native.segment_table(np.zeros((4, 5), np.int32), 2, xyz, valid.astype(np.uint8), color, np.full((2, 4), np.nan))
 
 
+@pytest.mark.parametrize("run", [1, 5, W])
+def test_segment_table_is_the_pixel_by_pixel_table_bit_for_bit(run):
+    # The native pass carries a run of one label in locals: every field must be what a pass adding
+    # pixel after pixel gives (float64 sums in raster order), for runs of 1, 5 pixels and whole rows.
+    from scenecut3d import _native
+
+    rng = np.random.default_rng(run)
+    n = 6
+    labels = np.repeat(rng.integers(0, n, size=(H, -(-W // run))), run, axis=1)[:, :W].astype(np.int32)
+    labels[rng.random((H, W)) < 0.02] = 2
+    labels[labels == 5] = 4  # segment 5 has no pixel
+    xyz = (rng.normal(size=(H, W, 3)) * [1, 1, 0.3] + [0, 0, 2]).astype(np.float32)
+    valid = rng.random((H, W)) > 0.1
+    xyz[~valid] = np.nan
+    valid[rng.random((H, W)) < 0.03] = False  # valid is the caller's mask, not only the finite points
+    color = rng.integers(0, 256, (H, W, 3), dtype=np.uint8)
+    planes = np.full((n, 4), np.nan)
+    planes[[0, 2, 3]] = np.column_stack([rng.normal(size=(3, 3)), rng.normal(size=3)])
+    table = _native.segment_table(labels, n, xyz, valid, color, planes)
+
+    flat, x = labels.ravel(), xyz.reshape(-1, 3).astype(np.float64)
+    point = (flat > 0) & valid.ravel()
+    np.testing.assert_array_equal(table["pixel_count"], np.bincount(flat, minlength=n + 1))
+    color_sum = np.zeros((n + 1, 3), np.int64)
+    np.add.at(color_sum, flat, color.reshape(-1, 3))
+    np.testing.assert_array_equal(table["color_sum"], color_sum)
+    v, u = np.divmod(np.arange(flat.size), W)
+    for s in range(1, n + 1):
+        here = flat == s
+        box = [u[here].min(), v[here].min(), u[here].max() + 1, v[here].max() + 1] if here.any() else [W, H, 0, 0]
+        np.testing.assert_array_equal(table["box"][s - 1], box)
+    counts = np.bincount(flat[point], minlength=n + 1)
+    np.testing.assert_array_equal(table["point_start"], np.concatenate([[0], np.cumsum(counts[1:])]))
+    np.testing.assert_array_equal(table["indices"], np.flatnonzero(point)[np.argsort(flat[point], kind="stable")])
+    seg = flat[point] - 1
+
+    def sums(terms):
+        out = np.zeros((n,) + terms.shape[1:])
+        np.add.at(out, seg, terms[point])
+        return out
+
+    np.testing.assert_array_equal(table["sum_x"], sums(x))
+    np.testing.assert_array_equal(table["sum_z3"], sums(x[:, 2] * x[:, 2] * x[:, 2]))
+    p = planes[np.maximum(flat - 1, 0)]
+    r = x[:, 0] * p[:, 0] + x[:, 1] * p[:, 1] + x[:, 2] * p[:, 2] + p[:, 3]
+    np.testing.assert_array_equal(table["plane_sq"], np.where(np.isfinite(planes[:, 0]), np.nan_to_num(sums(r * r)), 0.0))
+    low, high = np.full((n, 3), np.inf, np.float32), np.full((n, 3), -np.inf, np.float32)
+    np.minimum.at(low, seg, xyz.reshape(-1, 3)[point])
+    np.maximum.at(high, seg, xyz.reshape(-1, 3)[point])
+    np.testing.assert_array_equal(table["low"], low)
+    np.testing.assert_array_equal(table["high"], high)
+    assert counts[5] == 0 and (counts[1:5] > 0).all() and (table["plane_sq"][[0, 2, 3]] > 0).all()
+
+
 # -- the summary (segments.json, GLB extras) ---------------------------------------------------------
 
 
