@@ -1,9 +1,10 @@
 // higra's mean_pb_hierarchy (watershed, oriented re-weighting, average-linkage merging) called from
 // our core so that it runs with the GIL released: higra's own bindings hold it, which serialised
 // the hierarchy stage of concurrent frames (SceneCut.stream). The same higra functions on the same
-// edges, so the same result.
+// edges, and higra's formulas where a loop here replaces a generic pass of it, so the same result.
 #include "owt.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <future>
@@ -255,6 +256,28 @@ auto oriented_weights(const FlatGraph& graph, const hg::embedding_grid_2d& embed
   return oriented;
 }
 
+// hg::rag_accumulate of the re-weighted contours with accumulator_mean and of the grid edges with
+// accumulator_counter, in one loop instead of higra's two generic passes: each region adjacency edge's
+// float64 sum of its grid edges' weights in edge order, divided by their count (kept 0 without any), and
+// that count, as higra computes them.
+std::pair<hg::array_1d<double>, hg::array_1d<double>> rag_mean_and_length(const hg::array_1d<hg::index_t>& edge_map,
+                                                                          const hg::array_1d<double>& weights) {
+  const hg::index_t* rag_edge = edge_map.data();
+  const std::size_t n_edges = edge_map.size();
+  hg::index_t size = 0;  // higra's xt::amax(edge_map) + 1
+  for (std::size_t i = 0; i < n_edges; ++i) size = std::max(size, rag_edge[i] + 1);
+  hg::array_1d<double> mean = xt::zeros<double>({static_cast<std::size_t>(size)});
+  hg::array_1d<double> length = xt::zeros<double>({static_cast<std::size_t>(size)});
+  for (std::size_t i = 0; i < n_edges; ++i) {
+    if (rag_edge[i] == hg::invalid_index) continue;
+    mean.data()[rag_edge[i]] += weights.data()[i];
+    length.data()[rag_edge[i]] += 1;
+  }
+  for (hg::index_t r = 0; r < size; ++r)
+    if (length(r) != 0) mean(r) /= length(r);
+  return {std::move(mean), std::move(length)};
+}
+
 // hg::mean_pb_hierarchy (image/hierarchy_mean_pb.hpp): the oriented watershed, then average-linkage merging
 // of its regions. The region adjacency graph and the contours' re-weighting both need only the watershed
 // labels, so they run on two threads (together about half of the call); only the merging is locked.
@@ -266,8 +289,7 @@ MeanPbHierarchy mean_pb(const FlatGraph& graph, const hg::embedding_grid_2d& emb
     return oriented_weights(graph, embedding, weights, orientations, watershed_labels);
   });  // joined before watershed_labels is destroyed, even if the line below throws
   auto rag = hg::make_region_adjacency_graph_from_labelisation(graph, watershed_labels);
-  const auto rag_edge_weights = hg::rag_accumulate(rag.edge_map, reweighting.get(), hg::accumulator_mean());
-  auto rag_edge_length = hg::rag_accumulate(rag.edge_map, weights, hg::accumulator_counter());
+  const auto [rag_edge_weights, rag_edge_length] = rag_mean_and_length(rag.edge_map, reweighting.get());
   MeanPbHierarchy out;
   {
     std::lock_guard<std::mutex> lock(heap_pool_mutex);
