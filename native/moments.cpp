@@ -117,9 +117,10 @@ void segment_table(const SegmentPixels& pixels, const float* xyz, const std::uin
   for (std::size_t v = 0; v < height; ++v) {
     const std::int32_t* row = pixels.label.data() + v * width;
     for (std::size_t u = 0, end; u < width; u = end) {
-      // A run of one label along the row, its sums carried in locals (written to the outputs, which
-      // may alias the points as far as the compiler knows, every pixel took 1.5 times as long): from
-      // the segment's running sums and pixel by pixel in raster order, so the same float64 sums.
+      // A run of one label along the row, its sums carried in locals: stored to the outputs pixel by
+      // pixel (which, as far as the compiler knows, may alias the points) it took 1.5 times as long.
+      // They start from the segment's running sums and add pixel by pixel in raster order, so the
+      // float64 sums are the same.
       const std::size_t label = static_cast<std::size_t>(row[u]);
       for (end = u + 1; end < width && static_cast<std::size_t>(row[end]) == label; ++end) {
       }

@@ -25,8 +25,8 @@ struct MeanPbHierarchy {
 
 // higra's mean_pb_hierarchy on the 4-adjacency graph of an H×W grid, from (H, W) boundary maps: the
 // edge weights are higra.weight_graph(graph, strength, mean), the edge orientations
-// higra.weight_graph(graph, orientation, source), both float64, computed by the same higra function on
-// the same edges. Touches no Python object: callers run it with the GIL released. It re-weights the
+// higra.weight_graph(graph, orientation, source), both float64, computed by higra's formulas on the
+// same edges. Touches no Python object: callers run it with the GIL released. It re-weights the
 // watershed's contours on a second thread while it builds their region adjacency graph. Concurrent calls
 // run their watersheds at the same time and take turns for the merging (a mutex: higra's binary partition
 // tree uses a process-wide, non-thread-safe pool of heap nodes); each thread keeps the grid graph of

@@ -5,7 +5,9 @@ a frame's time), which serialised the hierarchy stage of frames segmented at the
 (:meth:`SceneCut.stream`). The native core compiles the same higra C++ functions from the headers
 higra ships, so the tree, its altitudes and its region adjacency graph are higra's own; only the
 wrapping objects are built here. They run on a copy of higra's 4-adjacency graph that keeps every
-pixel's out-edges (the same edges, in the same order) in one array, which halves the call.
+pixel's out-edges (the same edges, in the same order) in one array, which halves the call; the edge
+weights and the region edges' mean weights and lengths are formed by higra's formulas in plain loops
+instead of its generic passes.
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ def mean_pb_hierarchy_of_maps(graph, strength, orientation):
 
     The same as ``higra.mean_pb_hierarchy(graph, higra.weight_graph(graph, strength, higra.WeightFunction.mean),
     strength.shape, higra.weight_graph(graph, orientation, higra.WeightFunction.source))``: the native
-    core calls the same higra functions on the same edges (float64, higra's path with orientations).
+    core computes it with higra's functions and formulas on the same edges (float64, higra's path with
+    orientations).
 
     Parameters
     ----------
