@@ -118,7 +118,7 @@ void segment_table(const SegmentPixels& pixels, const float* xyz, const std::uin
     const std::int32_t* row = pixels.label.data() + v * width;
     for (std::size_t u = 0, end; u < width; u = end) {
       // A run of one label along the row, its sums carried in locals: stored to the outputs pixel by
-      // pixel (which, as far as the compiler knows, may alias the points) it took 1.5 times as long.
+      // pixel (which, as far as the compiler knows, may alias the inputs) it took 1.5 times as long.
       // They start from the segment's running sums and add pixel by pixel in raster order, so the
       // float64 sums are the same.
       const std::size_t label = static_cast<std::size_t>(row[u]);
