@@ -24,16 +24,18 @@ find_package(Threads REQUIRED)
 # supervoxels and LCCP; io: PCD files.
 find_package(PCL 1.10 REQUIRED COMPONENTS common features segmentation io)
 
-# The segmentation core. It links neither PCL's I/O library nor what that loads (VTK, OpenNI, libusb, ...).
+# The segmentation core. It links PCL's common library alone: the PCL classes it uses (integral-image
+# normals, multi-plane segmentation) are built from PCL's headers (PCL_NO_PRECOMPILE), so that
+# segmenting loads neither PCL's feature and segmentation libraries and the filter, search and
+# sample-consensus libraries they link (35 MB resident, relocated at import) nor PCL's I/O and VTK.
 pybind11_add_module(_native
     native/bindings.cpp
+    native/clouds.cpp
     native/normals.cpp
+    native/planes.cpp
     native/moments.cpp
     native/depth.cpp
     native/contours.cpp
-    native/edges.cpp
-    native/organized_segmentation.cpp
-    native/lccp.cpp
     native/owt.cpp
     native/tsdf.cpp)
 target_include_directories(_native PRIVATE ${PCL_INCLUDE_DIRS} native)
@@ -46,10 +48,26 @@ if(NOT higra_found EQUAL 0)
 endif()
 set_source_files_properties(native/owt.cpp PROPERTIES INCLUDE_DIRECTORIES "${HIGRA_INCLUDE_DIRS}"
                             COMPILE_OPTIONS "-Wno-unused-local-typedefs")
-target_compile_definitions(_native PRIVATE ${PCL_DEFINITIONS})
+target_compile_definitions(_native PRIVATE ${PCL_DEFINITIONS} PCL_NO_PRECOMPILE)
 target_compile_options(_native PRIVATE -Wall -Wextra -Wno-unused-parameter)
-target_link_libraries(_native PRIVATE ${PCL_COMMON_LIBRARIES} ${PCL_FEATURES_LIBRARIES} ${PCL_SEGMENTATION_LIBRARIES}
-                      Threads::Threads)
+# FLANN's headers, which PCL's k-d tree brings, compress a saved index with LZ4 (libflann-dev
+# depends on liblz4-dev).
+find_library(LZ4_LIBRARY lz4 REQUIRED)
+target_link_libraries(_native PRIVATE ${PCL_COMMON_LIBRARIES} ${LZ4_LIBRARY} Threads::Threads)
+
+# PCL's own methods, the peers' (edges, Trevor et al. connected components, LCCP), as Debian's PCL
+# libraries run them; loaded only by what calls them.
+pybind11_add_module(_pcl_methods
+    native/pcl_methods_bindings.cpp
+    native/clouds.cpp
+    native/edges.cpp
+    native/planes.cpp
+    native/organized_segmentation.cpp
+    native/lccp.cpp)
+target_include_directories(_pcl_methods PRIVATE ${PCL_INCLUDE_DIRS} native)
+target_compile_definitions(_pcl_methods PRIVATE ${PCL_DEFINITIONS})
+target_compile_options(_pcl_methods PRIVATE -Wall -Wextra -Wno-unused-parameter)
+target_link_libraries(_pcl_methods PRIVATE ${PCL_COMMON_LIBRARIES} ${PCL_FEATURES_LIBRARIES} ${PCL_SEGMENTATION_LIBRARIES})
 
 # PCD files (PCL's PCDReader and PCDWriter), loaded only by what reads or writes them.
 pybind11_add_module(_pcd native/pcd_bindings.cpp native/pcd_io.cpp)
@@ -58,4 +76,4 @@ target_compile_definitions(_pcd PRIVATE ${PCL_DEFINITIONS})
 target_compile_options(_pcd PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_link_libraries(_pcd PRIVATE ${PCL_COMMON_LIBRARIES} ${PCL_IO_LIBRARIES})
 
-install(TARGETS _native _pcd LIBRARY DESTINATION scenecut3d)
+install(TARGETS _native _pcl_methods _pcd LIBRARY DESTINATION scenecut3d)

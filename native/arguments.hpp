@@ -1,17 +1,20 @@
-// The argument checks the extension modules share (scenecut3d._native, scenecut3d._pcd): numpy arrays
-// of the right dtype and shape, sizes, finite and positive numbers. Each raises TypeError or ValueError
-// naming the argument.
+// The argument checks the extension modules share (scenecut3d._native, _pcl_methods and _pcd): numpy
+// arrays of the right dtype and shape, sizes, finite and positive numbers, each raising TypeError or
+// ValueError naming the argument; and the plane bindings' common frame (planes_of).
 #pragma once
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <climits>
 #include <cmath>
 #include <cstdint>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include "scenecut_native.hpp"
 
 namespace scenecut::arguments {
 
@@ -108,6 +111,51 @@ inline double non_negative(double value, const char* name) {
   finite(value, name);
   if (value < 0) throw py::value_error(std::string(name) + " must be >= 0, got " + std::to_string(value));
   return value;
+}
+
+inline unsigned as_unsigned(std::int64_t value, const char* name) {
+  if (value < 0 || value > static_cast<std::int64_t>(UINT_MAX))
+    throw py::value_error(std::string(name) + " must be in [0, " + std::to_string(UINT_MAX) + "], got " +
+                          std::to_string(value));
+  return static_cast<unsigned>(value);
+}
+
+// The parameters of PCL's organized multi-plane segmentation, checked.
+inline scenecut::PlaneParams plane_params(std::int64_t min_inliers, double angular_threshold_deg,
+                                          double distance_threshold, double max_curvature) {
+  scenecut::PlaneParams params;
+  params.min_inliers = as_unsigned(min_inliers, "min_inliers");
+  params.angular_threshold_deg = positive(angular_threshold_deg, "angular_threshold_deg");
+  if (angular_threshold_deg > 180) throw py::value_error("angular_threshold_deg must be at most 180");
+  params.distance_threshold = positive(distance_threshold, "distance_threshold");
+  params.max_curvature = non_negative(max_curvature, "max_curvature");
+  return params;
+}
+
+// The (H, W, 3) points and normals checked, then run(cloud, normal_cloud, labels) with the GIL released,
+// which writes the (H, W) int32 labels and returns the planes: (labels, planes float64 (P, 4)).
+template <typename Run>
+py::tuple planes_of(const py::object& xyz_obj, const py::object& normals_obj, Run run) {
+  auto xyz = require<float>(xyz_obj, "xyz", {-1, -1, 3}, "(H, W, 3)");
+  auto normals = require<float>(normals_obj, "normals", {-1, -1, 3}, "(H, W, 3)");
+  const ImageSize size = image_size(xyz, "xyz", 2);
+  same_size(normals, "normals", size, "xyz", "(H, W, 3)");
+  py::array_t<std::int32_t> labels({static_cast<py::ssize_t>(size.height), static_cast<py::ssize_t>(size.width)});
+  std::int32_t* plabels = labels.mutable_data();
+  const float* pxyz = xyz.data();
+  const float* pnormals = normals.data();
+  std::vector<std::array<double, 4>> planes;
+  {
+    py::gil_scoped_release release;
+    auto cloud = scenecut::make_xyz_cloud(pxyz, size.height, size.width);
+    auto normal_cloud = scenecut::make_normal_cloud(pnormals, size.height, size.width);
+    planes = run(cloud, normal_cloud, plabels);
+  }
+  py::array_t<double> equations({static_cast<py::ssize_t>(planes.size()), py::ssize_t(4)});
+  double* p = equations.mutable_data();
+  for (std::size_t i = 0; i < planes.size(); ++i)
+    for (int k = 0; k < 4; ++k) p[4 * i + k] = planes[i][k];
+  return py::make_tuple(labels, equations);
 }
 
 }  // namespace scenecut::arguments

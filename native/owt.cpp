@@ -10,6 +10,7 @@
 #include <future>
 #include <iterator>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <stdexcept>
 #include <utility>
@@ -19,11 +20,15 @@
 namespace scenecut {
 namespace {
 
-// higra's 4-adjacency graph (hg::get_4_adjacency_graph, an hg::ugraph) with its out-edges stored in
-// one array instead of behind a std::function per edge: higra's watershed and region adjacency graph
-// walk every pixel's out-edges, and on the ugraph that indirection took about half of the call. The
-// edges, their indices and every vertex's out-edge order are copied from the ugraph, so higra's
-// algorithms (templates over the graph type) see the same graph and give the same result.
+// higra's 4-adjacency graph of a height × width grid (hg::get_4_adjacency_graph, an hg::ugraph) with
+// its out-edges stored in one array instead of behind a std::function per edge: higra's watershed and
+// region adjacency graph walk every pixel's out-edges, and on the ugraph that indirection took about
+// half of the call. The ugraph's numbering follows from how higra builds it (hg::copy_graph of the
+// implicit grid graph): pixels in raster order each add their edge to the right, then the one down, so a
+// row above the last holds 2·width − 1 edges (right and down per pixel, down alone at the row's end) and
+// the last row width − 1; and each pixel's out-edges come in higra's neighbour order (up, left, right,
+// down). FlatGraph numbers the same edges the same way, so higra's algorithms (templates over the graph
+// type) see the same graph and give the same result; the edges themselves are computed from the index.
 class FlatGraph {
   struct OutEdge {
     std::int32_t target, index;
@@ -34,7 +39,6 @@ class FlatGraph {
   using edge_index_t = hg::index_t;
   using edge_descriptor = hg::indexed_edge<vertex_descriptor, edge_index_t>;
   using vertex_iterator = hg::counting_iterator<vertex_descriptor>;
-  using edge_iterator = const edge_descriptor*;
   using directed_category = hg::graph::undirected_tag;
   using edge_parallel_category = hg::graph::allow_parallel_edge_tag;
   using vertices_size_type = std::size_t;
@@ -63,45 +67,73 @@ class FlatGraph {
   };
   using in_edge_iterator = out_edge_iterator;
 
-  FlatGraph() = default;
-  explicit FlatGraph(const hg::ugraph& graph) {
-    const auto n_vertices = static_cast<vertex_descriptor>(hg::num_vertices(graph));
-    if (hg::num_edges(graph) > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
+  FlatGraph(hg::index_t height, hg::index_t width) : height_(height), width_(width) {
+    const hg::index_t n_edges = height * (width - 1) + (height - 1) * width;
+    if (2 * n_edges > std::numeric_limits<std::int32_t>::max())
       throw std::invalid_argument("the grid has too many edges");
-    edges_.reserve(hg::num_edges(graph));
-    for (const auto& e : hg::edge_iterator(graph)) edges_.push_back(e);
-    out_begin_.reserve(n_vertices + 1);
-    out_.reserve(2 * edges_.size());
-    for (vertex_descriptor v = 0; v < n_vertices; ++v) {
-      out_begin_.push_back(out_.size());
-      for (const auto& e : hg::out_edge_iterator(v, graph))
-        out_.push_back({static_cast<std::int32_t>(e.target), static_cast<std::int32_t>(e.index)});
+    n_edges_ = static_cast<std::size_t>(n_edges);
+    out_begin_.reserve(height * width + 1);
+    out_.reserve(2 * n_edges_);
+    const auto add = [this](hg::index_t target, hg::index_t index) {
+      out_.push_back({static_cast<std::int32_t>(target), static_cast<std::int32_t>(index)});
+    };
+    for (hg::index_t y = 0, v = 0; y < height; ++y) {
+      for (hg::index_t x = 0; x < width; ++x, ++v) {
+        out_begin_.push_back(static_cast<std::int32_t>(out_.size()));
+        if (y > 0) add(v - width, down_edge(y - 1, x));
+        if (x > 0) add(v - 1, right_edge(y, x - 1));
+        if (x + 1 < width) add(v + 1, right_edge(y, x));
+        if (y + 1 < height) add(v + width, down_edge(y, x));
+      }
     }
-    out_begin_.push_back(out_.size());
+    out_begin_.push_back(static_cast<std::int32_t>(out_.size()));
   }
 
-  std::size_t num_vertices() const { return out_begin_.empty() ? 0 : out_begin_.size() - 1; }
-  std::size_t num_edges() const { return edges_.size(); }
-  const edge_descriptor& edge_from_index(edge_index_t i) const { return edges_[i]; }
-  std::pair<edge_iterator, edge_iterator> edges() const { return {edges_.data(), edges_.data() + edges_.size()}; }
+  hg::index_t height() const { return height_; }
+  hg::index_t width() const { return width_; }
+  std::size_t num_vertices() const { return out_begin_.size() - 1; }
+  std::size_t num_edges() const { return n_edges_; }
+  // The edge of index i (the inverse of right_edge and down_edge). Returned const, so that higra's
+  // `auto& e = edge_from_index(i, graph)` (fit_contour_2d) binds it.
+  const edge_descriptor edge_from_index(edge_index_t i) const {
+    const hg::index_t row_edges = 2 * width_ - 1, y = i / row_edges, r = i % row_edges;
+    if (y + 1 == height_) {  // the last row: edges to the right only
+      const hg::index_t v = y * width_ + r;
+      return edge_descriptor(v, v + 1, i);
+    }
+    if (r == row_edges - 1) {  // down from the row's last pixel
+      const hg::index_t v = y * width_ + width_ - 1;
+      return edge_descriptor(v, v + width_, i);
+    }
+    const hg::index_t v = y * width_ + r / 2;
+    return edge_descriptor(v, r % 2 == 0 ? v + 1 : v + width_, i);
+  }
   std::pair<out_edge_iterator, out_edge_iterator> out_edges(vertex_descriptor v) const {
     return {out_edge_iterator(v, out_.data() + out_begin_[v]), out_edge_iterator(v, out_.data() + out_begin_[v + 1])};
   }
 
  private:
-  std::vector<edge_descriptor> edges_;    // by edge index, as the ugraph's
-  std::vector<OutEdge> out_;              // every vertex's out-edges, in the ugraph's order
-  std::vector<std::size_t> out_begin_;    // [V+1] where each vertex's out-edges start in out_
+  // The index of the edge from pixel (y, x) to its right, and down, neighbour.
+  hg::index_t right_edge(hg::index_t y, hg::index_t x) const {
+    return y * (2 * width_ - 1) + (y + 1 < height_ ? 2 * x : x);
+  }
+  hg::index_t down_edge(hg::index_t y, hg::index_t x) const {
+    return y * (2 * width_ - 1) + (std::min)(2 * x + 1, 2 * width_ - 2);
+  }
+
+  hg::index_t height_, width_;
+  std::size_t n_edges_;
+  std::vector<OutEdge> out_;                // every vertex's out-edges, in the ugraph's order
+  std::vector<std::int32_t> out_begin_;     // [V+1] where each vertex's out-edges start in out_
 };
 
 // The free functions higra's templates call (found by argument-dependent lookup).
 std::size_t num_vertices(const FlatGraph& g) { return g.num_vertices(); }
 std::size_t num_edges(const FlatGraph& g) { return g.num_edges(); }
-const FlatGraph::edge_descriptor& edge_from_index(FlatGraph::edge_index_t i, const FlatGraph& g) { return g.edge_from_index(i); }
+const FlatGraph::edge_descriptor edge_from_index(FlatGraph::edge_index_t i, const FlatGraph& g) { return g.edge_from_index(i); }
 std::pair<FlatGraph::vertex_iterator, FlatGraph::vertex_iterator> vertices(const FlatGraph& g) {
   return {FlatGraph::vertex_iterator(0), FlatGraph::vertex_iterator(static_cast<hg::index_t>(g.num_vertices()))};
 }
-std::pair<FlatGraph::edge_iterator, FlatGraph::edge_iterator> edges(const FlatGraph& g) { return g.edges(); }
 std::pair<FlatGraph::out_edge_iterator, FlatGraph::out_edge_iterator> out_edges(FlatGraph::vertex_descriptor v, const FlatGraph& g) {
   return g.out_edges(v);
 }
@@ -122,10 +154,10 @@ hg::array_2d<result_type> graph_4_adjacency_2_khalimsky(const FlatGraph& graph, 
   const hg::index_t h = height * 2 + border, w = width * 2 + border;
   hg::array_2d<result_type> res = xt::zeros<result_type>({h, w});
   result_type* data = res.data();
-  const auto [first, last] = graph.edges();
-  for (auto e = first; e != last; ++e) {
-    const hg::index_t s = e->source, t = e->target;
-    if (t > s) data[(t / width + s / width + shift) * w + (t % width + s % width + shift)] = weight(e->index);
+  for (hg::index_t i = 0; i < static_cast<hg::index_t>(graph.num_edges()); ++i) {
+    const auto e = graph.edge_from_index(i);
+    const hg::index_t s = e.source, t = e.target;
+    data[(t / width + s / width + shift) * w + (t % width + s % width + shift)] = weight(e.index);
   }
   if (add_extra_border && extra_border_value != 0) {
     for (hg::index_t x = 1; x < w; x += 2) data[x] = data[(h - 1) * w + x] = extra_border_value;
@@ -157,7 +189,6 @@ struct graph_traits<scenecut::FlatGraph> {
   using edge_descriptor = G::edge_descriptor;
   using edge_index = G::edge_index_t;
   using vertex_iterator = G::vertex_iterator;
-  using edge_iterator = G::edge_iterator;
   using out_edge_iterator = G::out_edge_iterator;
   using in_edge_iterator = G::in_edge_iterator;
   using directed_category = G::directed_category;
@@ -193,13 +224,11 @@ RegionAdjacency export_rag(const Rag& rag) {
 // not thread-safe (structure/fibonacci_heap.hpp): concurrent merges crashed. The merging takes
 // turns; the watershed and its oriented re-weighting, most of the call, run concurrently.
 std::mutex heap_pool_mutex;
-// The grid graph of the last shape, per thread: building it costs about a fifth of the call (one
-// adjacency list per pixel), and every frame of a stream has the same shape.
-struct CachedGrid {
-  int height = 0, width = 0;
-  FlatGraph graph;
-};
-thread_local CachedGrid cached_grid;
+// The grid graph of the last shape, one for all threads (read only once built): every frame of a
+// stream has the same shape. At the working resolution (320×240) it holds 2.8 MB; a copy per thread,
+// every edge stored, held 6.7 MB each.
+std::mutex last_grid_mutex;
+std::shared_ptr<const FlatGraph> last_grid;
 
 hg::embedding_grid_2d grid(int height, int width) {
   if (height < 1 || width < 1) throw std::invalid_argument("the grid must not be empty");
@@ -208,13 +237,11 @@ hg::embedding_grid_2d grid(int height, int width) {
 } // namespace
 
 namespace {
-const FlatGraph& grid_graph(const hg::embedding_grid_2d& embedding, int height, int width) {
-  if (cached_grid.height != height || cached_grid.width != width) {
-    cached_grid.graph = FlatGraph(hg::get_4_adjacency_graph(embedding));
-    cached_grid.height = height;
-    cached_grid.width = width;
-  }
-  return cached_grid.graph;
+std::shared_ptr<const FlatGraph> grid_graph(int height, int width) {
+  std::lock_guard<std::mutex> lock(last_grid_mutex);
+  if (!last_grid || last_grid->height() != height || last_grid->width() != width)
+    last_grid = std::make_shared<const FlatGraph>(height, width);
+  return last_grid;
 }
 
 // hg::weight_graph(graph, vertex_weights, f) for the weighting functions used here, in one loop over the
@@ -223,8 +250,10 @@ const FlatGraph& grid_graph(const hg::embedding_grid_2d& embedding, int height, 
 template <typename Weight>
 hg::array_1d<double> weight_edges(const FlatGraph& graph, Weight weight) {
   auto result = hg::array_1d<double>::from_shape({graph.num_edges()});
-  const auto [first, last] = graph.edges();
-  for (auto e = first; e != last; ++e) result(e->index) = weight(e->source, e->target);
+  for (hg::index_t i = 0; i < static_cast<hg::index_t>(graph.num_edges()); ++i) {
+    const auto e = graph.edge_from_index(i);
+    result(i) = weight(e.source, e.target);
+  }
   return result;
 }
 
@@ -304,7 +333,8 @@ MeanPbHierarchy mean_pb(const FlatGraph& graph, const hg::embedding_grid_2d& emb
 
 MeanPbHierarchy mean_pb_hierarchy_of_maps(int height, int width, const float* strength, const float* orientation) {
   const auto embedding = grid(height, width);
-  const auto& graph = grid_graph(embedding, height, width);
+  const auto shared_graph = grid_graph(height, width);  // kept alive while another shape replaces it
+  const FlatGraph& graph = *shared_graph;
   // higra.weight_graph(graph, map, mean / source) as higra's Python binding computes them (float64).
   const auto weights = weight_edges(graph, [strength](hg::index_t s, hg::index_t t) {
     return (static_cast<double>(strength[s]) + static_cast<double>(strength[t])) / 2.0;

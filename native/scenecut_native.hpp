@@ -1,4 +1,5 @@
-// Core of scenecut3d._native: PCL work on organized clouds, free of Python.
+// Core of scenecut3d._native, _pcl_methods and _pcd (modules of their own for the PCL libraries
+// they link): PCL work on organized clouds, free of Python.
 //
 // Each operation is split in two phases so that the Python bindings can copy the numpy inputs
 // while holding the GIL (make_*_cloud) and run everything else with the GIL released. No function
@@ -23,7 +24,7 @@ using XYZCloud = pcl::PointCloud<pcl::PointXYZ>;
 using RGBCloud = pcl::PointCloud<pcl::PointXYZRGBA>;
 using NormalCloud = pcl::PointCloud<pcl::Normal>;
 
-// ---- input conversion (cloud_io, in normals.cpp) ------------------------------------------------
+// ---- input conversion (clouds.cpp) ---------------------------------------------------------------
 // Copy an H×W×3 float32 buffer into an organized cloud. A point with any non-finite coordinate
 // becomes (NaN, NaN, NaN): PCL tests validity on different coordinates in different places. So does
 // one with a coordinate beyond 10⁶ m, where PCL's plane and cluster code overflows.
@@ -100,7 +101,7 @@ std::ptrdiff_t copy_segment_pixels(const std::int32_t* labels, const std::uint8_
 void segment_table(const SegmentPixels& pixels, const float* xyz, const std::uint8_t* color, const double* planes,
                    std::size_t height, std::size_t width, std::int64_t n_segments, const SegmentTableOut& out);
 
-// ---- 3. organized edges (edges.cpp) --------------------------------------------------------------
+// ---- 3. organized edges (edges.cpp; scenecut3d._pcl_methods) ------------------------------------
 constexpr int EDGE_NAN_BOUNDARY = 1;
 constexpr int EDGE_OCCLUDING = 2;
 constexpr int EDGE_OCCLUDED = 4;
@@ -122,7 +123,8 @@ struct EdgeParams {
 void organized_edges(const RGBCloud::ConstPtr& cloud, const NormalCloud::ConstPtr& normals,
                      const EdgeParams& params, std::uint8_t* out);
 
-// ---- 4. Trevor et al. organized connected components (organized_segmentation.cpp) ---------------
+// ---- 4. organized planes (planes.cpp) and Trevor et al. organized connected components ----------
+// (organized_segmentation.cpp; scenecut3d._pcl_methods)
 struct PlaneParams {
   unsigned min_inliers = 1000;
   double angular_threshold_deg = 3.0;
@@ -137,6 +139,8 @@ std::vector<pcl::PointIndices> organized_planes(const XYZCloud::ConstPtr& cloud,
 // equations (n, d), |n| = 1, d >= 0; planes without inliers are skipped.
 std::vector<std::array<double, 4>> plane_labels(const XYZCloud& cloud, const std::vector<pcl::PointIndices>& inliers,
                                                 std::int32_t* labels_out);
+// The least-squares plane (PCA in double) through the points, n·x + d = 0 with |n| = 1, d >= 0.
+std::array<double, 4> fit_plane(const XYZCloud& cloud, const std::vector<int>& indices);
 
 struct OCCParams {
   PlaneParams planes;
@@ -156,7 +160,7 @@ std::vector<std::array<double, 4>> organized_connected_components(const XYZCloud
 // true if a point whose label is in the set is *kept* (PCL 1.13 behaviour, despite the name).
 bool euclidean_comparator_set_keeps_labels();
 
-// ---- 5. LCCP on supervoxels (lccp.cpp) -----------------------------------------------------------
+// ---- 5. LCCP on supervoxels (lccp.cpp; scenecut3d._pcl_methods) ---------------------------------
 // Stein et al. 2014 on Papon et al. 2013 supervoxels. Defaults of PCL's example_lccp_segmentation,
 // except the camera transform (voxels in x/z, y/z, log z), which SupervoxelClustering itself applies
 // to organized clouds by default and the example leaves off.
@@ -184,7 +188,7 @@ std::size_t finite_points(const RGBCloud& cloud, bool camera_transform, float bo
 void lccp_segmentation(const RGBCloud::ConstPtr& cloud, const LCCPParams& params, std::int32_t* segments_out,
                        std::int32_t* supervoxels_out);
 
-// ---- 6. PCD files (pcd_io.cpp) -------------------------------------------------------------------
+// ---- 6. PCD files (pcd_io.cpp; scenecut3d._pcd) -------------------------------------------------
 struct PCDFile {
   pcl::PCLPointCloud2 cloud;  // fields, width, height, point_step and the packed points
   float origin[4];            // VIEWPOINT translation (x, y, z, 0)

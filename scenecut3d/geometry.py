@@ -1,6 +1,8 @@
 """Geometry of an organized frame: normals, per-region moments and depth/colour edges.
 
-Thin, validating wrappers around the PCL-based native core :mod:`scenecut3d._native`. Every
+Thin, validating wrappers around the PCL-based native core :mod:`scenecut3d._native` and, for PCL's
+edges, connected components and LCCP, :mod:`scenecut3d._pcl_methods` (loaded when first used, with
+PCL's feature and segmentation libraries). Every
 function takes (H, W, ...) arrays aligned with the frame's pixels, checks them and raises a
 clear :class:`TypeError` (wrong kind of array) or :class:`ValueError` (wrong shape or value)
 before any native code runs. The native functions release the GIL, so several frames can be
@@ -36,13 +38,14 @@ __all__ = [
     "EDGE_ALL",
 ]
 
-#: Edge label bits of :func:`organized_edges` (PCL's ``OrganizedEdgeBase::EDGELABEL_*`` values).
-EDGE_NAN_BOUNDARY: int = _native.EDGE_NAN_BOUNDARY  # 1: border of a hole with nothing across it
-EDGE_OCCLUDING: int = _native.EDGE_OCCLUDING  # 2: foreground side of a depth discontinuity
-EDGE_OCCLUDED: int = _native.EDGE_OCCLUDED  # 4: background side of a depth discontinuity
-EDGE_HIGH_CURVATURE: int = _native.EDGE_HIGH_CURVATURE  # 8: Canny on the normals' x and y
-EDGE_RGB_CANNY: int = _native.EDGE_RGB_CANNY  # 16: Canny on the grey image
-EDGE_ALL: int = _native.EDGE_ALL  # 31
+#: Edge label bits of :func:`organized_edges` (PCL's ``OrganizedEdgeBase::EDGELABEL_*`` values, as
+#: ``scenecut3d._pcl_methods`` gives them).
+EDGE_NAN_BOUNDARY: int = 1  # border of a hole with nothing across it
+EDGE_OCCLUDING: int = 2  # foreground side of a depth discontinuity
+EDGE_OCCLUDED: int = 4  # background side of a depth discontinuity
+EDGE_HIGH_CURVATURE: int = 8  # Canny on the normals' x and y
+EDGE_RGB_CANNY: int = 16  # Canny on the grey image
+EDGE_ALL: int = 31
 
 #: Accepted ``method`` values of :func:`estimate_normals` (PCL ``IntegralImageNormalEstimation``).
 NORMAL_METHODS = ("covariance", "average_3d_gradient", "average_depth_change", "simple_3d_gradient")
@@ -442,7 +445,9 @@ def organized_edges(frame_or_xyz, rgb=None, normals=None, *, depth_discontinuity
             normals = np.full(shape + (3,), np.nan, dtype=np.float32)
     else:
         normals = float_image(normals, "normals", 3, shape)
-    return _native.organized_edges(
+    from . import _pcl_methods
+
+    return _pcl_methods.organized_edges(
         xyz, rgb, normals,
         depth_discontinuity=number(depth_discontinuity, "depth_discontinuity", positive=True),
         max_search_neighbors=integer(max_search_neighbors, "max_search_neighbors"),
@@ -578,8 +583,10 @@ def organized_connected_components(frame_or_xyz, normals,
     """
     xyz = _xyz_of(frame_or_xyz)
     normals = float_image(normals, "normals", 3, xyz.shape[:2])
+    from . import _pcl_methods
+
     parameters = parameters or ConnectedComponentsParameters()
-    return _native.organized_connected_components(xyz, normals, **_values(parameters, ConnectedComponentsParameters))
+    return _pcl_methods.organized_connected_components(xyz, normals, **_values(parameters, ConnectedComponentsParameters))
 
 
 @dataclass(frozen=True)
@@ -660,5 +667,7 @@ def lccp_segmentation(frame, parameters: LCCPParameters | None = None) -> tuple[
     """
     if not isinstance(frame, Frame):
         raise TypeError(f"frame must be a Frame, got {type(frame).__name__}")
+    from . import _pcl_methods
+
     parameters = parameters or LCCPParameters()
-    return _native.lccp_segmentation(frame.xyz, frame.color, **_values(parameters, LCCPParameters))
+    return _pcl_methods.lccp_segmentation(frame.xyz, frame.color, **_values(parameters, LCCPParameters))

@@ -7,7 +7,7 @@ import threading
 import numpy as np
 import pytest
 
-from scenecut3d import _native
+from scenecut3d import _native, _pcl_methods
 from scenecut3d.evaluation import swapped_segmentation_covering
 from scenecut3d.evaluation.baselines import (
     LCCP,
@@ -122,7 +122,7 @@ def test_interfaces_agree(room, room_result):
     normals, _ = estimate_normals(frame, smoothing_size=method.normal_smoothing_size)
     np.testing.assert_array_equal(method(frame, normals), labels)
     np.testing.assert_array_equal(method(frame.xyz, normals), labels)
-    raw_labels, raw_planes = _native.organized_connected_components(frame.xyz, normals)
+    raw_labels, raw_planes = _pcl_methods.organized_connected_components(frame.xyz, normals)
     np.testing.assert_array_equal(raw_labels, labels)
     np.testing.assert_array_equal(raw_planes, planes)
 
@@ -145,33 +145,33 @@ def test_comparator_exclude_set_quirk():
     # so the demo's plane masking inverts. Our implementation removes the large planes' points
     # from the clustered cloud instead and does not depend on it (test_room_planes_and_box);
     # this records which way the installed PCL reads the set.
-    keeps = _native._euclidean_comparator_set_keeps_labels()
+    keeps = _pcl_methods._euclidean_comparator_set_keeps_labels()
     assert isinstance(keeps, bool)
     if _native.PCL_VERSION.startswith("1.13"):
         assert keeps
 
 
 def test_degenerate_frames():
-    labels, planes = _native.organized_connected_components(np.full((30, 40, 3), np.nan, np.float32),
+    labels, planes = _pcl_methods.organized_connected_components(np.full((30, 40, 3), np.nan, np.float32),
                                                             np.full((30, 40, 3), np.nan, np.float32))
     assert (labels == 0).all() and planes.shape == (0, 4)
     xyz = np.zeros((2, 2, 3), np.float32)
     xyz[..., 2] = 1
-    labels, planes = _native.organized_connected_components(xyz, np.zeros_like(xyz), min_inliers=0, min_cluster_size=1)
+    labels, planes = _pcl_methods.organized_connected_components(xyz, np.zeros_like(xyz), min_inliers=0, min_cluster_size=1)
     assert labels.shape == (2, 2)
 
 
 @pytest.mark.parametrize(
     "call, error",
     [
-        (lambda xyz: _native.organized_connected_components(xyz[:1], xyz[:1]), ValueError),  # 1 row
-        (lambda xyz: _native.organized_connected_components(xyz, xyz[:, :5]), ValueError),
-        (lambda xyz: _native.organized_connected_components(xyz.astype(np.float64), xyz), TypeError),
-        (lambda xyz: _native.organized_connected_components(xyz[..., 0], xyz), ValueError),
-        (lambda xyz: _native.organized_connected_components(xyz, xyz, min_inliers=-1), ValueError),
-        (lambda xyz: _native.organized_connected_components(xyz, xyz, angular_threshold_deg=0.0), ValueError),
-        (lambda xyz: _native.organized_connected_components(xyz, xyz, cluster_distance=float("nan")), ValueError),
-        (lambda xyz: _native.organized_connected_components(xyz, xyz, min_cluster_size=2**40), ValueError),
+        (lambda xyz: _pcl_methods.organized_connected_components(xyz[:1], xyz[:1]), ValueError),  # 1 row
+        (lambda xyz: _pcl_methods.organized_connected_components(xyz, xyz[:, :5]), ValueError),
+        (lambda xyz: _pcl_methods.organized_connected_components(xyz.astype(np.float64), xyz), TypeError),
+        (lambda xyz: _pcl_methods.organized_connected_components(xyz[..., 0], xyz), ValueError),
+        (lambda xyz: _pcl_methods.organized_connected_components(xyz, xyz, min_inliers=-1), ValueError),
+        (lambda xyz: _pcl_methods.organized_connected_components(xyz, xyz, angular_threshold_deg=0.0), ValueError),
+        (lambda xyz: _pcl_methods.organized_connected_components(xyz, xyz, cluster_distance=float("nan")), ValueError),
+        (lambda xyz: _pcl_methods.organized_connected_components(xyz, xyz, min_cluster_size=2**40), ValueError),
         (lambda xyz: pcl_connected_components(xyz.astype(np.int16)), TypeError),
         (lambda xyz: pcl_connected_components(xyz, normals=xyz[:5]), ValueError),
         (lambda xyz: pcl_connected_components(xyz, min_cluster_size=-5), ValueError),
@@ -342,11 +342,11 @@ def test_lccp_labels_and_supervoxels(room):
 def test_lccp_degenerate_clouds():
     nan = np.full((30, 40, 3), np.nan, np.float32)
     rgb = np.zeros((30, 40, 3), np.uint8)
-    segments, supervoxels = _native.lccp_segmentation(nan, rgb)
+    segments, supervoxels = _pcl_methods.lccp_segmentation(nan, rgb)
     assert (segments == 0).all() and (supervoxels == 0).all()
     one = nan.copy()
     one[5, 5] = (0.0, 0.0, 1.0)
-    segments, _ = _native.lccp_segmentation(one, rgb)
+    segments, _ = _pcl_methods.lccp_segmentation(one, rgb)
     assert segments.shape == (30, 40) and (segments[np.isnan(one[..., 2])] == 0).all()
 
 
@@ -386,7 +386,7 @@ def test_lccp_bad_input_raises(kwargs, error):
         xyz[0, 0, 2], kwargs = -1.0, {}
     args.update(kwargs)
     with pytest.raises(error):
-        _native.lccp_segmentation(**args)
+        _pcl_methods.lccp_segmentation(**args)
 
 
 @pytest.mark.parametrize("kwargs", [{"seed_resolution": 0.001}, {"use_sanity_criterion": 1},
@@ -398,7 +398,7 @@ def test_lccp_python_checks(kwargs):
 
 def test_lccp_threads_and_gil(small_frame, room, ticks_during):
     frames = [small_frame, room[0]]
-    expected = [_native.lccp_segmentation(f.xyz, f.color) for f in frames]
+    expected = [_pcl_methods.lccp_segmentation(f.xyz, f.color) for f in frames]
     results, errors = [None] * 4, []
     barrier = threading.Barrier(4)
 
@@ -406,7 +406,7 @@ def test_lccp_threads_and_gil(small_frame, room, ticks_during):
         try:
             barrier.wait()
             f = frames[i % 2]
-            results[i] = _native.lccp_segmentation(f.xyz, f.color)
+            results[i] = _pcl_methods.lccp_segmentation(f.xyz, f.color)
         except BaseException as e:  # noqa: BLE001 - reported below
             errors.append(e)
 
@@ -420,4 +420,4 @@ def test_lccp_threads_and_gil(small_frame, room, ticks_during):
         for a, b in zip(got, expected[i % 2]):
             np.testing.assert_array_equal(a, b)
     # The GIL is released: a ticker thread keeps running during the call.
-    assert ticks_during(lambda: _native.lccp_segmentation(room[0].xyz, room[0].color), margin=0.005) > 0
+    assert ticks_during(lambda: _pcl_methods.lccp_segmentation(room[0].xyz, room[0].color), margin=0.005) > 0

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scenecut3d import _native
+from scenecut3d import _native, _pcl_methods
 from scenecut3d import geometry as g
 from scenecut3d.frame import Frame, Intrinsics
 
@@ -384,8 +384,10 @@ def step_depth(near_left=True):
 
 def test_constants():
     assert (g.EDGE_NAN_BOUNDARY, g.EDGE_OCCLUDING, g.EDGE_OCCLUDED, g.EDGE_HIGH_CURVATURE, g.EDGE_RGB_CANNY) == (1, 2, 4, 8, 16)
-    assert g.EDGE_ALL == 31 == _native.EDGE_ALL
-    assert _native.EDGE_OCCLUDING == 2
+    assert g.EDGE_ALL == 31
+    # geometry states them without loading the native module that runs PCL's edge detection
+    names = ("EDGE_NAN_BOUNDARY", "EDGE_OCCLUDING", "EDGE_OCCLUDED", "EDGE_HIGH_CURVATURE", "EDGE_RGB_CANNY", "EDGE_ALL")
+    assert [getattr(g, name) for name in names] == [getattr(_pcl_methods, name) for name in names]
 
 
 @pytest.mark.parametrize("near_left", [True, False])
@@ -483,14 +485,14 @@ GOOD_RGB = np.zeros((8, 9, 3), np.uint8)
         (lambda: _native.region_moments(GOOD_XYZ, GOOD_N, GOOD_C, GOOD_L, -1), ValueError),
         (lambda: _native.region_moments(GOOD_XYZ, GOOD_N, GOOD_C, GOOD_L, 1.5), TypeError),
         # organized_edges
-        (lambda: _native.organized_edges(GOOD_XYZ, GOOD_RGB.astype(np.float32), GOOD_N), TypeError),
-        (lambda: _native.organized_edges(GOOD_XYZ, GOOD_RGB[:4], GOOD_N), ValueError),
-        (lambda: _native.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N[:, :4]), ValueError),
-        (lambda: _native.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N, edge_types=32), ValueError),
-        (lambda: _native.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N, depth_discontinuity=-1.0), ValueError),
-        (lambda: _native.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N, max_search_neighbors=-1), ValueError),
-        (lambda: _native.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N, rgb_canny_low=float("inf")), ValueError),
-        (lambda: _native.organized_edges(GOOD_XYZ, None, GOOD_N), TypeError),
+        (lambda: _pcl_methods.organized_edges(GOOD_XYZ, GOOD_RGB.astype(np.float32), GOOD_N), TypeError),
+        (lambda: _pcl_methods.organized_edges(GOOD_XYZ, GOOD_RGB[:4], GOOD_N), ValueError),
+        (lambda: _pcl_methods.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N[:, :4]), ValueError),
+        (lambda: _pcl_methods.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N, edge_types=32), ValueError),
+        (lambda: _pcl_methods.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N, depth_discontinuity=-1.0), ValueError),
+        (lambda: _pcl_methods.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N, max_search_neighbors=-1), ValueError),
+        (lambda: _pcl_methods.organized_edges(GOOD_XYZ, GOOD_RGB, GOOD_N, rgb_canny_low=float("inf")), ValueError),
+        (lambda: _pcl_methods.organized_edges(GOOD_XYZ, None, GOOD_N), TypeError),
         # the Python wrappers
         (lambda: g.estimate_normals(GOOD_XYZ.astype(np.int32)), TypeError),
         (lambda: g.estimate_normals(GOOD_XYZ.astype(complex)), TypeError),

@@ -115,6 +115,31 @@ def test_terminated_is_one_class_for_the_cli_and_the_batch():
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process's memory map (/proc/self/maps)")
+def test_segmenting_loads_pcl_common_alone_until_a_pcl_method_runs():
+    """The segmentation core builds PCL's normals and planes from PCL's headers and links PCL's common
+    library alone; PCL's feature and segmentation libraries (and what they link) come with
+    scenecut3d._pcl_methods, when PCL's edges, connected components or LCCP run."""
+    code = (
+        "import re, scenecut3d\n"
+        "from scenecut3d.geometry import estimate_normals, organized_connected_components\n"
+        "from scenecut3d.synthetic import generate_scene\n"
+        "def loaded():\n"
+        "    return sorted(set(re.findall(r'libpcl_[a-z_]+', open('/proc/self/maps').read())))\n"
+        "frame = generate_scene(0, 160, 120).frame()\n"
+        "seg = scenecut3d.SceneCut()(frame)\n"
+        "print(len(seg.segments), *loaded(), sep=',')\n"
+        "organized_connected_components(frame.xyz, estimate_normals(frame.xyz)[0])\n"
+        "print(*loaded(), sep=',')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    before, after = (line.split(",") for line in proc.stdout.splitlines()[-2:])
+    assert int(before[0]) > 0  # the frame was segmented: normals and PCL's plane proposals ran
+    assert before[1:] == ["libpcl_common"]
+    assert {"libpcl_common", "libpcl_features", "libpcl_segmentation"} <= set(after)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process's memory map (/proc/self/maps)")
 def test_segmenting_loads_no_pcd_io_until_a_pcd_file_is_written(tmp_path):
     """The segmentation core links no PCL I/O (nor the VTK and OpenNI libraries it loads): they come
     with scenecut3d._pcd, when a PCD file is read or written."""

@@ -1,10 +1,10 @@
 """The native functions run concurrently from several Python threads with the same results.
 
-Each function of ``scenecut3d._native`` and ``scenecut3d._pcd`` is called from 4 threads at once (a barrier lines them
-up), each thread on its own input, and every result must equal the single-threaded one bit for
-bit; then all functions run at once, each in its own thread. Also checks, for every function that
-works long enough to tell, that the GIL is released: another Python thread keeps running while
-the native call is in progress.
+Each function of ``scenecut3d._native``, ``_pcl_methods`` and ``_pcd`` is called from 4 threads at
+once (a barrier lines them up), each thread on its own input, and every result must equal the
+single-threaded one bit for bit; then all functions run at once, each in its own thread. Also
+checks, for every function that works long enough to tell, that the GIL is released: another
+Python thread keeps running while the native call is in progress.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import threading
 import numpy as np
 import pytest
 
-from scenecut3d import _native, _pcd
+from scenecut3d import _native, _pcd, _pcl_methods
 
 H, W, F, CX, CY = 240, 320, 262.5, 159.5, 119.5
 N_THREADS = 4
@@ -129,15 +129,15 @@ CALLS = {
         _native.integral_normals(xyz, 0.02, 10.0, "covariance") + _native.integral_normals(xyz, 0.02, 10.0, "covariance", 3)),
     "region_moments": lambda xyz, rgb, labels, normals: _native.region_moments(
         xyz, normals, rgb.astype(np.float32) / 255, labels, N_REGIONS),
-    "organized_edges": lambda xyz, rgb, labels, normals: _native.organized_edges(xyz, rgb, normals),
-    "organized_connected_components": lambda xyz, rgb, labels, normals: _native.organized_connected_components(
+    "organized_edges": lambda xyz, rgb, labels, normals: _pcl_methods.organized_edges(xyz, rgb, normals),
+    "organized_connected_components": lambda xyz, rgb, labels, normals: _pcl_methods.organized_connected_components(
         xyz, normals, min_inliers=500, min_cluster_size=300, large_plane_size=5000),
     "organized_planes": lambda xyz, rgb, labels, normals: _native.organized_planes(xyz, normals, min_inliers=500),
     # A quarter of the frame: LCCP is the slowest function by far.
-    "lccp_segmentation": lambda xyz, rgb, labels, normals: _native.lccp_segmentation(
+    "lccp_segmentation": lambda xyz, rgb, labels, normals: _pcl_methods.lccp_segmentation(
         np.ascontiguousarray(xyz[: H // 2, : W // 2]), np.ascontiguousarray(rgb[: H // 2, : W // 2])),
     "_euclidean_comparator_set_keeps_labels": lambda xyz, rgb, labels, normals: (
-        np.array(_native._euclidean_comparator_set_keeps_labels()),),
+        np.array(_pcl_methods._euclidean_comparator_set_keeps_labels()),),
     "write_pcd_xyzrgbl": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=False),
     "read_pcd": lambda xyz, rgb, labels, normals: pcd_round_trip(xyz, rgb, labels, read=True),
     "integrate_tsdf": lambda xyz, rgb, labels, normals: tsdf_of(xyz, rgb),
@@ -157,7 +157,7 @@ DETERMINISTIC_PER_INPUT = {"_euclidean_comparator_set_keeps_labels"}  # takes no
 
 
 def test_every_native_function_is_covered():
-    public = {name for module in (_native, _pcd) for name in dir(module)
+    public = {name for module in (_native, _pcl_methods, _pcd) for name in dir(module)
               if callable(getattr(module, name)) and not name.startswith("__")}
     assert public == set(CALLS)
 
@@ -259,7 +259,7 @@ def test_gil_is_released_by_every_function(name, inputs, ticks_during):
         offsets = np.linspace(-0.02, 0.02, 5, dtype=np.float32)
         call = lambda: _native.frame_blocks(depth, intrinsic, np.eye(4), 0.005, 4, 1, offsets, 10.0, 1 << 26)  # noqa: E731
     elif name == "lccp_segmentation":
-        call = lambda: _native.lccp_segmentation(xyz, rgb)  # noqa: E731
+        call = lambda: _pcl_methods.lccp_segmentation(xyz, rgb)  # noqa: E731
     elif name == "frame_points":  # about a millisecond per frame: 16× the pixels
         xyz, labels = (np.ascontiguousarray(np.tile(a, (4, 4) + (1,) * (a.ndim - 2))) for a in (xyz, labels))
         call = lambda: _native.frame_points(xyz, labels, 1, 2.5, POSE)  # noqa: E731

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import scenecut3d
-from scenecut3d import _native
+from scenecut3d import _native, _pcl_methods
 from scenecut3d.frame import MIN_DEPTH_M, Frame, Intrinsics
 
 SETTINGS = settings(
@@ -296,7 +296,7 @@ def test_native_organized_edges(xyz, edge_types, search, data):
     h, w = xyz.shape[:2]
     rgb = data.draw(hnp.arrays(np.uint8, (h, w, 3)))
     normals = data.draw(hnp.arrays(np.float32, (h, w, 3), elements=FLOAT_ELEMENTS))
-    edges = _native.organized_edges(xyz, rgb, normals, 0.02, search, edge_types)
+    edges = _pcl_methods.organized_edges(xyz, rgb, normals, 0.02, search, edge_types)
     assert edges.shape == (h, w) and edges.dtype == np.uint8
     assert not (edges & ~np.uint8(edge_types)).any()
 
@@ -316,7 +316,7 @@ def test_native_planes_and_components(xyz, min_inliers, angle, distance, pcl_nor
     if len(planes):
         np.testing.assert_allclose(np.linalg.norm(planes[:, :3], axis=1), 1, atol=1e-6)
         assert (planes[:, 3] >= 0).all()
-    labels, planes = _native.organized_connected_components(xyz, normals, min_inliers, angle, distance, 0.01,
+    labels, planes = _pcl_methods.organized_connected_components(xyz, normals, min_inliers, angle, distance, 0.01,
                                                             0.05, min_inliers, 10)
     assert labels.shape == xyz.shape[:2] and labels.min() >= 0
     assert not (labels > 0)[~np.isfinite(xyz).all(axis=2)].any()
@@ -327,7 +327,7 @@ def test_native_planes_and_components(xyz, min_inliers, angle, distance, pcl_nor
 def test_native_lccp(xyz, voxel, camera_transform):
     rgb = np.full(xyz.shape, 100, np.uint8)
     try:
-        segments, supervoxels = _native.lccp_segmentation(xyz, rgb, voxel, 4 * voxel,
+        segments, supervoxels = _pcl_methods.lccp_segmentation(xyz, rgb, voxel, 4 * voxel,
                                                           use_single_camera_transform=camera_transform)
     except ValueError as e:  # the refusals the binding documents
         assert "z > 0" in str(e) or "2**23 voxels" in str(e)
@@ -356,13 +356,13 @@ def test_native_wrong_dtype_or_shape_raises(name, dtype, shape):
                            lambda: _native.region_moments(good, bad, good, labels, 1),
                            lambda: _native.region_moments(good, good, bad, labels, 1),
                            lambda: _native.region_moments(good, good, good, bad, 1)],
-        "organized_edges": [lambda: _native.organized_edges(bad, rgb, good),
-                            lambda: _native.organized_edges(good, bad, good),
-                            lambda: _native.organized_edges(good, rgb, bad)],
+        "organized_edges": [lambda: _pcl_methods.organized_edges(bad, rgb, good),
+                            lambda: _pcl_methods.organized_edges(good, bad, good),
+                            lambda: _pcl_methods.organized_edges(good, rgb, bad)],
         "organized_planes": [lambda: _native.organized_planes(bad, good), lambda: _native.organized_planes(good, bad)],
-        "organized_connected_components": [lambda: _native.organized_connected_components(bad, good),
-                                           lambda: _native.organized_connected_components(good, bad)],
-        "lccp_segmentation": [lambda: _native.lccp_segmentation(bad, rgb), lambda: _native.lccp_segmentation(good, bad)],
+        "organized_connected_components": [lambda: _pcl_methods.organized_connected_components(bad, good),
+                                           lambda: _pcl_methods.organized_connected_components(good, bad)],
+        "lccp_segmentation": [lambda: _pcl_methods.lccp_segmentation(bad, rgb), lambda: _pcl_methods.lccp_segmentation(good, bad)],
     }
     for call in calls[name]:
         with pytest.raises(NATIVE_ERRORS):

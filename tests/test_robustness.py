@@ -18,7 +18,7 @@ import pytest
 from PIL import Image
 
 import scenecut3d
-from scenecut3d import _native
+from scenecut3d import _native, _pcl_methods
 from scenecut3d.frame import MAX_PIXELS, MIN_DEPTH_M, Frame, Intrinsics, as_frame
 
 H, W = 24, 32
@@ -340,13 +340,13 @@ NATIVE_REFUSED = [
     ("moments: too many pixels", lambda: _native.region_moments(BIG, BIG, BIG, np.broadcast_to(np.int32(0), BIG.shape[:2]), 1),
      "at most 268435456"),
     # organized_edges
-    ("edges: zero columns", lambda: _native.organized_edges(np.zeros((4, 0, 3), np.float32), np.zeros((4, 0, 3), np.uint8),
+    ("edges: zero columns", lambda: _pcl_methods.organized_edges(np.zeros((4, 0, 3), np.float32), np.zeros((4, 0, 3), np.uint8),
                                                             np.zeros((4, 0, 3), np.float32)), "at least 1x1"),
-    ("edges: rgb of another size", lambda: _native.organized_edges(XYZ, RGB[:, :3], XYZ), "rgb must have shape"),
-    ("edges: normals of another size", lambda: _native.organized_edges(XYZ, RGB, XYZ[1:]), "normals must have shape"),
-    ("edges: edge type 32", lambda: _native.organized_edges(XYZ, RGB, XYZ, edge_types=32), "edge_types"),
-    ("edges: negative edge types", lambda: _native.organized_edges(XYZ, RGB, XYZ, edge_types=-1), "edge_types"),
-    ("edges: infinite threshold", lambda: _native.organized_edges(XYZ, RGB, XYZ, hc_canny_high=float("inf")), "must be finite"),
+    ("edges: rgb of another size", lambda: _pcl_methods.organized_edges(XYZ, RGB[:, :3], XYZ), "rgb must have shape"),
+    ("edges: normals of another size", lambda: _pcl_methods.organized_edges(XYZ, RGB, XYZ[1:]), "normals must have shape"),
+    ("edges: edge type 32", lambda: _pcl_methods.organized_edges(XYZ, RGB, XYZ, edge_types=32), "edge_types"),
+    ("edges: negative edge types", lambda: _pcl_methods.organized_edges(XYZ, RGB, XYZ, edge_types=-1), "edge_types"),
+    ("edges: infinite threshold", lambda: _pcl_methods.organized_edges(XYZ, RGB, XYZ, hc_canny_high=float("inf")), "must be finite"),
     # organized_planes / organized_connected_components
     ("planes: one row", lambda: _native.organized_planes(XYZ[:1], XYZ[:1]), "at least 2x2"),
     ("planes: normals of another size", lambda: _native.organized_planes(XYZ, XYZ[:, :3]), "normals must have shape"),
@@ -354,19 +354,19 @@ NATIVE_REFUSED = [
     ("planes: min_inliers beyond 32 bits", lambda: _native.organized_planes(XYZ, XYZ, 2**40), "min_inliers must be in"),
     ("planes: angle above 180", lambda: _native.organized_planes(XYZ, XYZ, 10, 181.0), "at most 180"),
     ("planes: zero distance", lambda: _native.organized_planes(XYZ, XYZ, 10, 3.0, 0.0), "distance_threshold must be positive"),
-    ("components: one column", lambda: _native.organized_connected_components(XYZ[:, :1], XYZ[:, :1]), "at least 2x2"),
-    ("components: negative cluster size", lambda: _native.organized_connected_components(XYZ, XYZ, min_cluster_size=-5),
+    ("components: one column", lambda: _pcl_methods.organized_connected_components(XYZ[:, :1], XYZ[:, :1]), "at least 2x2"),
+    ("components: negative cluster size", lambda: _pcl_methods.organized_connected_components(XYZ, XYZ, min_cluster_size=-5),
      "min_cluster_size must be in"),
-    ("components: NaN cluster distance", lambda: _native.organized_connected_components(XYZ, XYZ, cluster_distance=float("nan")),
+    ("components: NaN cluster distance", lambda: _pcl_methods.organized_connected_components(XYZ, XYZ, cluster_distance=float("nan")),
      "must be finite"),
     # lccp_segmentation
-    ("lccp: zero size", lambda: _native.lccp_segmentation(np.zeros((0, 0, 3), np.float32), np.zeros((0, 0, 3), np.uint8)),
+    ("lccp: zero size", lambda: _pcl_methods.lccp_segmentation(np.zeros((0, 0, 3), np.float32), np.zeros((0, 0, 3), np.uint8)),
      "at least 1x1"),
-    ("lccp: rgb of another size", lambda: _native.lccp_segmentation(XYZ, RGB[:2]), "rgb must have shape"),
-    ("lccp: voxel below 1e-6", lambda: _native.lccp_segmentation(XYZ, RGB, 1e-7, 1e-6), "at least 1e-6"),
-    ("lccp: seed below voxel", lambda: _native.lccp_segmentation(XYZ, RGB, 0.1, 0.01), "at least voxel_resolution"),
-    ("lccp: point behind the camera", lambda: _native.lccp_segmentation(-XYZ, RGB), r"in front of the camera \(z > 0\)"),
-    ("lccp: too many voxels", lambda: _native.lccp_segmentation(np.where(np.arange(7)[None, :, None] > 3, XYZ * 1e30, XYZ)
+    ("lccp: rgb of another size", lambda: _pcl_methods.lccp_segmentation(XYZ, RGB[:2]), "rgb must have shape"),
+    ("lccp: voxel below 1e-6", lambda: _pcl_methods.lccp_segmentation(XYZ, RGB, 1e-7, 1e-6), "at least 1e-6"),
+    ("lccp: seed below voxel", lambda: _pcl_methods.lccp_segmentation(XYZ, RGB, 0.1, 0.01), "at least voxel_resolution"),
+    ("lccp: point behind the camera", lambda: _pcl_methods.lccp_segmentation(-XYZ, RGB), r"in front of the camera \(z > 0\)"),
+    ("lccp: too many voxels", lambda: _pcl_methods.lccp_segmentation(np.where(np.arange(7)[None, :, None] > 3, XYZ * 1e30, XYZ)
                                                                 .astype(np.float32), RGB, use_single_camera_transform=False),
      "more than 2\\*\\*23 voxels"),
     # integrate_tsdf
@@ -404,7 +404,7 @@ NATIVE_REFUSED = [
     ("rays: empty box", ray_labels_call(dims=np.array([2, 0, 1], np.int64)), r"dims must be in \[1, 2\*\*30\]"),
     ("rays: negative reach", ray_labels_call(reach=-1), r"reach must be in \[0, 1024\]"),
     # a raw point far out aborted PCL's octree even under the camera transform, where it voxelises x/z, y/z, log z
-    ("lccp: one far point", lambda: _native.lccp_segmentation(np.where(np.arange(7)[None, :, None] == 3, np.float32(3.4e38), XYZ)
+    ("lccp: one far point", lambda: _pcl_methods.lccp_segmentation(np.where(np.arange(7)[None, :, None] == 3, np.float32(3.4e38), XYZ)
                                                               .astype(np.float32), RGB), "more than 2\\*\\*23 voxels"),
 ]
 
@@ -422,10 +422,10 @@ def test_native_refuses_bad_sizes_and_ranges(call, match):
         lambda: _native.integral_normals(XYZ.tolist()),
         lambda: _native.integral_normals(XYZ.astype(">f4")),  # byte-swapped float32
         lambda: _native.region_moments(XYZ, XYZ, XYZ, LABELS.astype(np.uint32), 1),
-        lambda: _native.organized_edges(XYZ, RGB.astype(np.int8), XYZ),
+        lambda: _pcl_methods.organized_edges(XYZ, RGB.astype(np.int8), XYZ),
         lambda: _native.organized_planes(XYZ, XYZ.astype(np.float16)),
-        lambda: _native.lccp_segmentation(XYZ, None),
-        lambda: _native.organized_edges(XYZ, RGB, XYZ, max_search_neighbors=2**40),  # beyond C int
+        lambda: _pcl_methods.lccp_segmentation(XYZ, None),
+        lambda: _pcl_methods.organized_edges(XYZ, RGB, XYZ, max_search_neighbors=2**40),  # beyond C int
         tsdf_call(tsdf=np.zeros((2, 4, 4, 4, 1))),  # float64 buffer
         tsdf_call(keys=np.zeros((2, 3), np.int64)),
         tsdf_call(rgb=RGB.astype(np.float32)),
@@ -452,10 +452,10 @@ def native_calls(xyz, rgb, normals, labels):
     return {
         "integral_normals": lambda: _native.integral_normals(xyz, 0.02, 3.0),
         "region_moments": lambda: _native.region_moments(xyz, normals, normals, labels, 3),
-        "organized_edges": lambda: _native.organized_edges(xyz, rgb, normals),
+        "organized_edges": lambda: _pcl_methods.organized_edges(xyz, rgb, normals),
         "organized_planes": lambda: _native.organized_planes(xyz, normals, 20),
-        "organized_connected_components": lambda: _native.organized_connected_components(xyz, normals, 20, min_cluster_size=5),
-        "lccp_segmentation": lambda: _native.lccp_segmentation(xyz, rgb),
+        "organized_connected_components": lambda: _pcl_methods.organized_connected_components(xyz, normals, 20, min_cluster_size=5),
+        "lccp_segmentation": lambda: _pcl_methods.lccp_segmentation(xyz, rgb),
     }
 
 
