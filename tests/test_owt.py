@@ -4,6 +4,7 @@ boundary maps, and releases the GIL."""
 
 from __future__ import annotations
 
+import threading
 from pathlib import Path
 
 import higra as hg
@@ -119,22 +120,47 @@ def test_releases_the_gil(boundaries, ticks_during):
 def test_concurrent_calls_are_safe_and_give_the_same_result(boundaries):
     # higra's binary partition tree takes its heap nodes from one process-wide pool: without the
     # native core's lock, threads calling at once crashed the process.
-    import threading
-
     strength, orientation = boundaries[0].strength, boundaries[0].orientation
     reference = _native.mean_pb_hierarchy_of_maps(strength, orientation)
     mismatches = []
 
-    def work():
+    def work(_):
         for _ in range(6):
             result = _native.mean_pb_hierarchy_of_maps(strength, orientation)
-            if not all(np.array_equal(result[k], reference[k]) for k in ("parents", "altitudes", "vertex_map", "edge_map")):
+            if not same_result(result, reference):
                 mismatches.append(result)
 
-    threads = [threading.Thread(target=work) for _ in range(3)]
+    run_in_threads(work, 3)
+    assert not mismatches
+
+
+def same_result(result, reference):
+    return all(np.array_equal(result[k], reference[k]) for k in ("parents", "altitudes", "vertex_map", "edge_map"))
+
+
+def run_in_threads(work, n):
+    """``work(i)`` for i in 0..n-1, each on a thread of its own, all at once; returns when all are done."""
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(n)]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    assert not mismatches
 
+
+def test_threads_on_frames_of_different_shapes_share_the_grid_graph_safely(boundaries):
+    # The native core keeps one grid graph, of the last shape, for all threads: a thread must keep the
+    # graph it started with while another thread's shape replaces it.
+    maps = [(b.strength, b.orientation) for b in boundaries[:2]]
+    maps.append(tuple(np.ascontiguousarray(m[: m.shape[0] // 2, : m.shape[1] // 3]) for m in maps[0]))
+    references = [_native.mean_pb_hierarchy_of_maps(s, o) for s, o in maps]
+    assert len({s.shape for s, _ in maps}) >= 2
+    mismatches = []
+
+    def work(start):
+        for k in range(12):
+            i = (start + k) % len(maps)
+            if not same_result(_native.mean_pb_hierarchy_of_maps(*maps[i]), references[i]):
+                mismatches.append(i)
+
+    run_in_threads(work, 3)
+    assert not mismatches
