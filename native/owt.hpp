@@ -29,8 +29,8 @@ struct MeanPbHierarchy {
 // same edges. Touches no Python object: callers run it with the GIL released. It re-weights the
 // watershed's contours on a second thread while it builds their region adjacency graph. Concurrent calls
 // run their watersheds at the same time and take turns for the merging (a mutex: higra's binary partition
-// tree uses a process-wide, non-thread-safe pool of heap nodes); each thread keeps the grid graph of
-// its last shape.
+// tree uses a process-wide, non-thread-safe pool of heap nodes); they share one grid graph, of the last
+// shape.
 MeanPbHierarchy mean_pb_hierarchy_of_maps(int height, int width, const float* strength, const float* orientation);
 
 } // namespace scenecut

@@ -4,8 +4,8 @@ higra's Python bindings hold the GIL for the whole oriented watershed and mergin
 a frame's time), which serialised the hierarchy stage of frames segmented at the same time
 (:meth:`SceneCut.stream`). The native core compiles the same higra C++ functions from the headers
 higra ships, so the tree, its altitudes and its region adjacency graph are higra's own; only the
-wrapping objects are built here. They run on a copy of higra's 4-adjacency graph that keeps every
-pixel's out-edges (the same edges, in the same order) in one array, which halves the call; the edge
+wrapping objects are built here. They run on higra's 4-adjacency graph with every pixel's out-edges
+(the same edges, numbered and ordered as higra's) in one array, which halves the call; the edge
 weights and the region edges' mean weights and lengths are formed by higra's formulas in plain loops
 instead of its generic passes.
 """
